@@ -217,23 +217,58 @@ def membership_bgr(
         np.minimum(inten, np.float32(1.0), out=inten)
         return inten.reshape(h, w)
     out = (_linear_forms(model, gains) if forms is None else forms) @ px.T
-    inv_s = np.maximum(out[2], np.float32(1e-3))
+    t = _membership_from_forms(out)
+    return t.reshape(h, w)
+
+
+def membership_windows(
+    bgr: np.ndarray, jobs: list[tuple[tuple[int, int, int, int], np.ndarray]]
+) -> list[np.ndarray]:
+    """:func:`membership_bgr` of many windows of one image at once, each with its own model's
+    :func:`linear_forms`: ``jobs`` holds ``((x0, y0, x1, y1), forms)``; fabric colours only.
+
+    The tracker searches about sixteen small windows a frame. Done one by one, the sixteen
+    element-wise steps of each window cost more in numpy's per-call overhead than in
+    arithmetic; here every window's pixels go into one buffer, each gets its own small
+    matrix product, and the element-wise steps run once over all of them.
+    """
+    spans = [(x1 - x0) * (y1 - y0) for (x0, y0, x1, y1), _ in jobs]
+    total = sum(spans)
+    px = np.empty((total, 3), np.float32)
+    out = np.empty((4, total), np.float32)
+    a = 0
+    for ((x0, y0, x1, y1), forms), n in zip(jobs, spans, strict=True):
+        seg = px[a : a + n]
+        seg.reshape(y1 - y0, x1 - x0, 3)[...] = bgr[y0:y1, x0:x1]
+        out[:, a : a + n] = forms @ seg.T
+        a += n
+    t = _membership_from_forms(out)
+    res = []
+    a = 0
+    for ((x0, y0, x1, y1), _), n in zip(jobs, spans, strict=True):
+        res.append(t[a : a + n].reshape(y1 - y0, x1 - x0))
+        a += n
+    return res
+
+
+def _membership_from_forms(out: np.ndarray) -> np.ndarray:
+    """The membership from the four linear forms' values (rows of ``out``, see
+    :func:`_linear_forms_uncached`), computed in place; returns the row that holds it."""
+    inv_s = np.maximum(out[2], np.float32(1e-3), out=out[2])
     np.reciprocal(inv_s, out=inv_s)
     t = out[0]
     t *= inv_s
     across = np.abs(out[1], out=out[1])
     across *= inv_s
     across -= np.float32(1.0)
-    np.maximum(across, np.float32(0.0), out=across)
-    np.minimum(across, np.float32(2.0), out=across)
+    np.clip(across, np.float32(0.0), np.float32(2.0), out=across)
     across *= across
     across *= np.float32(-0.25)
     across += np.float32(1.0)  # now the falloff, 1 - 0.25 * excess^2
-    np.maximum(t, np.float32(0.0), out=t)
-    np.minimum(t, np.float32(1.0), out=t)
+    np.clip(t, np.float32(0.0), np.float32(1.0), out=t)
     t *= across
     t *= out[3] > np.float32(3.0 * MIN_INTENSITY)  # too dark: no chromaticity
-    return t.reshape(h, w)
+    return t
 
 
 def binary_mask(model: ColourModel, weights: np.ndarray) -> np.ndarray:

@@ -24,7 +24,7 @@ import contextlib
 import logging
 import math
 import threading
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Protocol
 
@@ -41,6 +41,7 @@ from tbha_core.colour import (
     linear_forms,
     membership,
     membership_bgr,
+    membership_windows,
     models_from_colours,
 )
 from tbha_core.errors import Cancelled, TbhaError
@@ -155,6 +156,8 @@ class _Tracker:
         self.pos = np.array(first.xy, dtype=float)
         self.vel = np.zeros((N_JOINTS, 2))
         self.size = np.where(np.isfinite(first.sizes), first.sizes, self.block)
+        # How far each block's last region reached left, up, right and down of its centre.
+        self.extent = np.full((N_JOINTS, 4), np.nan)
         self.lost = np.where(np.all(np.isfinite(self.pos), axis=1), 0, 1000).astype(int)
         self.bone_px = self._bone_px(self.pos, np.full(N_JOINTS, np.nan))
         self.min_px = max(4, int(round(6 * (self.height / 720.0) ** 2)))
@@ -200,14 +203,110 @@ class _Tracker:
         xy = np.full((N_JOINTS, 2), np.nan)
         conf = np.zeros(N_JOINTS)
         pred = self.pos + self.vel
-        windows = self._windows(pred)
+        # Two stages. First a small window around each block's prediction; a colour whose
+        # blocks all sit well inside their small windows, one each and of their size, is done
+        # (the usual frame: 94 % of the colours, with a third of the pixels). Any other colour
+        # is searched again in the full windows, where the assignment and the distractor
+        # rules decide; both stages give the same centre for a block found whole.
+        near = self._near_windows(pred)
+        settled: dict[str, list[tuple[int, int, int, int]]] = {}
         for colour, idx in self.colour_idx.items():
-            wins = [windows[j] for j in idx]
-            blocks = self._candidates(image, colour, idx, wins, pred)
-            if blocks:
-                self._assign(idx, pred, wins, blocks, xy, conf)
+            small = [w for w in (near[j] for j in idx) if w is not None]
+            if len(small) == len(idx):
+                settled[colour] = small
+        found = self._search(image, {c: _merge_rects(w) for c, w in settled.items()}, pred)
+        wide = []
+        for colour, idx in self.colour_idx.items():
+            blocks = found.get(colour)
+            own = None if blocks is None else self._settled(idx, settled[colour], blocks)
+            if own is None:
+                wide.append(colour)
+                continue
+            for j, blk in zip(idx, own, strict=True):
+                self._accept(j, blk, xy, conf)
+        if wide:
+            windows = self._windows(pred)
+            wins = {c: [windows[j] for j in self.colour_idx[c]] for c in wide}
+            rects = {c: _merge_rects([w for w in ws if w is not None]) for c, ws in wins.items()}
+            for colour, blocks in self._search(image, rects, pred).items():
+                if blocks:
+                    self._assign(self.colour_idx[colour], pred, wins[colour], blocks, xy, conf)
         self._update(xy, pred)
         return xy, conf
+
+    def _search(
+        self,
+        image: np.ndarray,
+        rects: Mapping[str, list[tuple[int, int, int, int]]],
+        pred: np.ndarray,
+    ) -> dict[str, list[Block]]:
+        """Candidate blocks of each colour in its rectangles. The fabric colours' memberships
+        are computed in one batch (tbha_core.colour.membership_windows)."""
+        jobs = [
+            (rect, self._colour_forms(colour))
+            for colour, rs in rects.items()
+            if not self.models[colour].dark
+            for rect in rs
+        ]
+        batch = iter(membership_windows(image, jobs) if jobs else ())
+        out = {}
+        for colour, rs in rects.items():
+            model = self.models[colour]
+            weights = [
+                membership_bgr(image[y0:y1, x0:x1], model, self.gains, self.white_level)
+                if model.dark
+                else next(batch)
+                for x0, y0, x1, y1 in rs
+            ]
+            out[colour] = self._candidates(colour, self.colour_idx[colour], rs, weights, pred)
+        return out
+
+    def _near_windows(self, pred: np.ndarray) -> list[tuple[int, int, int, int] | None]:
+        """The first stage's small window of each steadily tracked joint: the extent of its
+        block's last region around its centre, plus the prediction's likely error and a
+        margin for the blur band."""
+        speed = np.hypot(self.vel[:, 0], self.vel[:, 1])
+        margin = (0.75 * speed + np.maximum(4.0, 0.2 * self.size))[:, None]
+        ext = np.where(np.isfinite(self.extent), self.extent, (0.5 * self.size + 2.0)[:, None])
+        ext = ext + margin
+        ok = (self.lost == 0) & np.isfinite(pred).all(axis=1)
+        x0 = np.floor(pred[:, 0] - ext[:, 0])
+        y0 = np.floor(pred[:, 1] - ext[:, 1])
+        x1 = np.ceil(pred[:, 0] + ext[:, 2]) + 1
+        y1 = np.ceil(pred[:, 1] + ext[:, 3]) + 1
+        ok &= (x0 >= 0) & (y0 >= 0) & (x1 <= self.width) & (y1 <= self.height)
+        out: list[tuple[int, int, int, int] | None] = [None] * N_JOINTS
+        for j in np.flatnonzero(ok):
+            out[j] = (int(x0[j]), int(y0[j]), int(x1[j]), int(y1[j]))
+        return out
+
+    def _settled(
+        self, idx: tuple[int, ...], near: list[tuple[int, int, int, int]], blocks: list[Block]
+    ) -> list[Block] | None:
+        """Each of the colour's joints' block if the first stage found them all whole: exactly
+        one candidate per small window, clear of its border, of the block's size, and nothing
+        else of the colour there; otherwise None."""
+        if len(blocks) != len(idx):
+            return None
+        own = []
+        for j, (x0, y0, x1, y1) in zip(idx, near, strict=True):
+            inside = [b for b in blocks if x0 <= b.centre[0] < x1 and y0 <= b.centre[1] < y1]
+            if len(inside) != 1:
+                return None
+            b = inside[0]
+            bx0, by0, bx1, by1 = b.rect
+            if b.merged or not (bx0 > x0 and by0 > y0 and bx1 < x1 - 2 and by1 < y1 - 2):
+                return None
+            if not 0.6 <= b.size / self.size[j] <= 1.6:
+                return None
+            own.append(b)
+        return own
+
+    def _colour_forms(self, colour: str) -> np.ndarray:
+        forms = self._forms.get(colour)
+        if forms is None:
+            forms = self._forms[colour] = linear_forms(self.models[colour], self.gains)
+        return forms
 
     def _windows(self, pred: np.ndarray) -> list[tuple[int, int, int, int] | None]:
         """Search window of every joint around its prediction, widening while it is lost."""
@@ -263,23 +362,17 @@ class _Tracker:
 
     def _candidates(
         self,
-        image: np.ndarray,
         colour: str,
         idx: tuple[int, ...],
-        windows: list[tuple[int, int, int, int] | None],
+        rects: list[tuple[int, int, int, int]],
+        memberships: list[np.ndarray],
         pred: np.ndarray,
     ) -> list[Block]:
+        """The colour's candidate blocks in its search rectangles (with their memberships)."""
         model = self.models[colour]
-        forms = self._forms.get(colour)
-        if forms is None and not model.dark:
-            forms = self._forms[colour] = linear_forms(model, self.gains)
-        rects = _merge_rects([w for w in windows if w is not None])
         smallest = min(float(self.size[j]) for j in idx)
         out: list[Block] = []
-        for x0, y0, x1, y1 in rects:
-            weights = membership_bgr(
-                image[y0:y1, x0:x1], model, self.gains, self.white_level, forms=forms
-            )
+        for (x0, y0, _, _), weights in zip(rects, memberships, strict=True):
             for blk in find_blocks(
                 weights,
                 model.min_t,
@@ -339,7 +432,7 @@ class _Tracker:
         self,
         idx: tuple[int, ...],
         pred: np.ndarray,
-        windows: list[tuple[int, int, int, int] | None],
+        windows: Sequence[tuple[int, int, int, int] | None],
         blocks: list[Block],
         xy: np.ndarray,
         conf: np.ndarray,
@@ -378,16 +471,20 @@ class _Tracker:
             rows, cols = linear_sum_assignment(cost)
             pairs = list(zip(rows.tolist(), cols.tolist(), strict=True))
         for a, b in pairs:
-            if cost[a, b] >= big:
-                continue
-            j, blk = idx[a], blocks[b]
-            xy[j] = blk.centre
-            area_ratio = blk.area / max(self.size[j] ** 2, 1.0)
-            conf[j] = min(1.0, max(0.05, 1.25 * min(area_ratio, 1.0 / max(area_ratio, 1e-6))))
-            if blk.merged:
-                conf[j] = min(conf[j], _MERGED_CONFIDENCE)
-            elif area_ratio > 0.6:
-                self.size[j] = 0.9 * self.size[j] + 0.1 * blk.size
+            if cost[a, b] < big:
+                self._accept(idx[a], blocks[b], xy, conf)
+
+    def _accept(self, j: int, blk: Block, xy: np.ndarray, conf: np.ndarray) -> None:
+        """Joint ``j`` is at block ``blk`` this frame."""
+        xy[j] = blk.centre
+        area_ratio = blk.area / max(self.size[j] ** 2, 1.0)
+        conf[j] = min(1.0, max(0.05, 1.25 * min(area_ratio, 1.0 / max(area_ratio, 1e-6))))
+        if blk.merged:
+            conf[j] = min(conf[j], _MERGED_CONFIDENCE)
+        elif area_ratio > 0.6:
+            self.size[j] = 0.9 * self.size[j] + 0.1 * blk.size
+            (cx, cy), (x0, y0, x1, y1) = blk.centre, blk.rect
+            self.extent[j] = (cx - x0, cy - y0, x1 - cx, y1 - cy)
 
     def _plausible(self, j: int, blk: Block, xy: np.ndarray) -> bool:
         """A block re-found after being lost must be within reach of its parent (or of the
@@ -521,9 +618,15 @@ def first_frame(
 ) -> FirstFrame:
     """Detect and label the blocks on ``frame`` (the GUI shows this for correction)."""
     image = video.frame(frame)
-    return detect_first_frame(
-        image, joints_by_colour(suit), initial_models(suit, options.tolerance), frame
-    )
+    # BLAS on one thread here too: multithreaded OpenBLAS gains nothing on these products,
+    # and its idle threads then spin on the other core for about a tenth of a second, which
+    # is where the tracking that follows decodes (the 720p walk tracked in 160 ms after a
+    # multithreaded labelling, 128 ms after a single-threaded one; the labelling itself took
+    # 174 ms either way).
+    with threadpool_limits(1, "blas"):
+        return detect_first_frame(
+            image, joints_by_colour(suit), initial_models(suit, options.tolerance), frame
+        )
 
 
 def track(

@@ -223,6 +223,7 @@ class _Decoder:
         self.next = 0
         self.seek_s = 0.05  # running estimate of one seek's cost
         self.grab_s = 0.005  # running estimate of one sequential frame's cost
+        self._shape: tuple[int, ...] | None = None  # of the last frame read
 
     def close(self) -> None:
         self._cap.release()
@@ -236,13 +237,21 @@ class _Decoder:
     def read(self) -> np.ndarray | None:
         """The frame at ``next`` (and advance), or None at the end or on a decode failure."""
         try:
-            ok, frame = self._cap.read()
+            # Decode into a fresh array made here, while this thread holds the GIL: left to
+            # itself, OpenCV allocates the frame through numpy in the middle of the read, and
+            # taking the GIL back there costs a decoding thread up to one switch interval
+            # per frame while another thread computes (tbha_core.tracking).
+            if self._shape is None:
+                ok, frame = self._cap.read()
+            else:
+                ok, frame = self._cap.read(np.empty(self._shape, np.uint8))
         except cv2.error:
             ok, frame = False, None
         if not ok or frame is None or frame.size == 0:
             self.next = -1
             return None
         self.next += 1 if self.next >= 0 else 0
+        self._shape = frame.shape if frame.dtype == np.uint8 else None
         return _as_bgr(frame)
 
     def skip(self, count: int) -> bool:

@@ -8,7 +8,15 @@ import pytest
 from synthetic2d import FakeVideo, SimpleSuit, draw, frontal_pose, moving_positions
 
 from tbha_core.blocks import find_blocks
-from tbha_core.colour import chroma, estimate_white, membership, models_from_colours, sample_colour
+from tbha_core.colour import (
+    chroma,
+    estimate_white,
+    linear_forms,
+    membership,
+    membership_windows,
+    models_from_colours,
+    sample_colour,
+)
 from tbha_core.skeleton import INDEX, JOINTS
 from tbha_core.tracking import TrackerOptions, fill_gaps, first_frame, retrack, track
 from tbha_core.tracks import JointState
@@ -42,6 +50,26 @@ def test_membership_separates_fabric_suit_and_dark() -> None:
     assert 0.2 < w[0, 3] < 0.8
     dark = membership(models["black"], chroma(img), white_level=235)
     assert dark[0, 2] == 1.0 and dark[0, 1] == 0.0
+
+
+def test_batched_window_memberships_equal_the_plain_model() -> None:
+    """membership_windows (the tracker's batch of small windows, each with its own colour)
+    gives what the per-pixel chromaticity model gives on each window."""
+    models = models_from_colours(SimpleSuit().colours)
+    img = draw(frontal_pose())
+    gains, level = estimate_white(img)
+    jobs = [
+        ((300, 200, 340, 236), "red"),
+        ((0, 0, 17, 9), "green"),
+        ((310, 190, 365, 260), "blue"),  # overlaps the first, another colour
+        ((600, 400, 640, 480), "yellow"),  # at the image's corner
+    ]
+    got = membership_windows(img, [(r, linear_forms(models[c], gains)) for r, c in jobs])
+    for ((x0, y0, x1, y1), c), w in zip(jobs, got, strict=True):
+        want = membership(models[c], chroma(img[y0:y1, x0:x1], gains), level)
+        assert w.shape == (y1 - y0, x1 - x0)
+        np.testing.assert_allclose(w, want, atol=2e-5)
+    assert got[0].max() > 0.9  # the chest's red block is in the first window
 
 
 def test_white_balance_cancels_a_tungsten_cast() -> None:
