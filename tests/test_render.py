@@ -263,9 +263,62 @@ def test_cancel_removes_the_partial_video(wave: Motion, tmp_path) -> None:  # ty
     assert not out.exists() and not truth_path_for(out).exists()
 
 
+def test_a_failed_render_leaves_the_earlier_video_and_truth_whole(wave: Motion, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "clip.avi"
+    s = SMALL.replace(fps=10.0, effects=EffectsSettings(codec="MJPG"))
+    render_clip(wave, out, s, suit=SUIT)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert sorted(before) == ["clip.avi", "clip.avi.truth.npz"]
+    token = CancelToken()
+    during: list[list[str]] = []
+
+    def progress(done: int, total: int, stage: str) -> None:
+        during.append(sorted(p.name for p in tmp_path.iterdir()))
+        if done == 3:
+            token.cancel()
+
+    with pytest.raises(Cancelled):
+        render_clip(wave, out, s.replace(seed=7), suit=SUIT, progress=progress, cancel=token)
+    # it rendered beside the target, under a name that keeps the container's extension
+    partial = [n for n in during[-1] if n not in before]
+    assert len(partial) == 1 and partial[0].startswith(".clip.") and partial[0].endswith(".avi")
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_a_video_that_does_not_read_back_replaces_nothing(
+    wave: Motion, tmp_path, monkeypatch
+) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "clip.mp4"
+    out.write_bytes(b"an earlier clip")
+
+    class NoFrames:  # what cv2 finds in a file cut short by a full disk (no moov atom)
+        def __init__(self, path: str) -> None:
+            pass
+
+        def isOpened(self) -> bool:
+            return False
+
+        def release(self) -> None:
+            pass
+
+    monkeypatch.setattr("tbha_core.render.clip.cv2.VideoCapture", NoFrames)
+    with pytest.raises(OutputError, match="does not read back.*free space"):
+        render_clip(wave, out, SMALL, suit=SUIT)
+    assert [p.name for p in tmp_path.iterdir()] == ["clip.mp4"]
+    assert out.read_bytes() == b"an earlier clip"
+
+
 def test_unwritable_video_is_an_output_error(wave: Motion, tmp_path) -> None:  # type: ignore[no-untyped-def]
-    with pytest.raises(OutputError, match="folder exists"):
+    with pytest.raises(OutputError, match="does not exist; create it first"):
         render_clip(wave, tmp_path / "no" / "such" / "dir.mp4", SMALL, suit=SUIT)
+    with pytest.raises(OutputError, match="with codec 'MJPG'.*MJPG with .avi"):
+        render_clip(
+            wave,
+            tmp_path / "clip.mp3",
+            SMALL.replace(effects=EffectsSettings(codec="MJPG")),
+            suit=SUIT,
+        )
+    assert list(tmp_path.iterdir()) == []  # no temporary file left
 
 
 @pytest.mark.parametrize("name", MOTIONS)

@@ -2,16 +2,19 @@
 
 :class:`Renderer` holds what is fixed over a clip (camera, room, palette, noise); its
 :meth:`Renderer.frame` draws any frame on its own (random access, same pixels as in the
-clip). :func:`render_clip` writes every frame to a video and the truth beside it.
+clip). :func:`render_clip` writes every frame to a video and the truth beside it, under a
+temporary name renamed over the target only once the video reads back whole.
 Frames are BGR uint8, like :mod:`tbha_core.video`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
 import queue
+import tempfile
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from tbha_core.atomic import all_or_nothing, check_writable
 from tbha_core.camera import Camera
 from tbha_core.errors import OutputError
 from tbha_core.motion import Motion
@@ -230,13 +234,16 @@ def render_frame(
 
 
 class _Writer:
-    """cv2.VideoWriter on its own thread, so encoding overlaps rendering."""
+    """cv2.VideoWriter on its own thread, so encoding overlaps rendering; writes ``path``,
+    names ``target`` (the file it will become) in its errors."""
 
-    def __init__(self, path: Path, codec: str, fps: float, size: tuple[int, int]) -> None:
+    def __init__(
+        self, path: Path, target: Path, codec: str, fps: float, size: tuple[int, int]
+    ) -> None:
         self.writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*codec), fps, size)
         if not self.writer.isOpened():
             raise OutputError(
-                f"cannot write video {path} with codec {codec!r}: check that the folder exists "
+                f"cannot write video {target} with codec {codec!r}: check that the folder exists "
                 f"and is writable, and use mp4v with .mp4, MJPG with .avi or VP90 with .webm"
             )
         self.q: queue.Queue[np.ndarray | None] = queue.Queue(maxsize=4)
@@ -267,6 +274,49 @@ class _Writer:
             raise OutputError(f"video writer failed: {self.error}")
 
 
+def _temporary_beside(out: Path) -> Path:
+    """An empty file beside ``out`` whose name ends in ``out``'s extension (OpenCV's writer
+    picks the container from it), with the permissions a plain ``open`` would give."""
+    try:
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{out.stem}.", suffix=f".partial{out.suffix}", dir=out.parent
+        )
+    except OSError as exc:
+        raise OutputError(f"cannot write video {out}: {exc.strerror or exc}") from None
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    return Path(tmp)
+
+
+def _check_reads_back(tmp: Path, n_frames: int, out: Path) -> None:
+    """Raise :class:`OutputError` unless ``tmp`` opens as a video of ``n_frames`` frames.
+
+    cv2.VideoWriter reports no failed write: a full disk leaves a file without its index
+    (an MP4's moov atom, an AVI's idx1), which does not open.
+    """
+    cap = cv2.VideoCapture(str(tmp))
+    try:
+        got = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else -1
+    finally:
+        cap.release()
+    if got != n_frames:
+        raise OutputError(
+            f"cannot write video {out}: the written file does not read back "
+            f"({'unreadable' if got < 0 else f'{got} of {n_frames} frames'}); "
+            f"check that the disk has free space and try again"
+        )
+    try:  # on the disk before it replaces anything
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    except OSError as exc:
+        raise OutputError(f"cannot write video {out}: {exc.strerror or exc}") from None
+
+
 def render_clip(
     motion: Motion,
     out_path: str | os.PathLike[str],
@@ -278,9 +328,13 @@ def render_clip(
 ) -> GroundTruth:
     """Render ``motion`` to the video ``out_path`` and its truth to ``<out_path>.truth.npz``.
 
-    Returns the :class:`GroundTruth`. On cancel or error the partial video is removed.
+    Returns the :class:`GroundTruth`. The video is written under a temporary name beside
+    ``out_path`` and renamed over it (and the truth over its own) only when it reads back
+    with every frame: on cancel or error (a full disk) an earlier video and truth stay whole
+    and no temporary file is left.
     """
     out = Path(out_path)
+    check_writable(out)
     renderer = Renderer(motion, settings, suit)
     F = renderer.n_frames
     arrays = {
@@ -289,35 +343,45 @@ def render_clip(
     }
     visible = np.zeros((F, N_JOINTS))
     area = np.zeros((F, N_JOINTS))
-    writer = _Writer(out, settings.effects.codec, renderer.fps, (settings.width, settings.height))
-    ok = False
+    tmp = _temporary_beside(out)
     try:
-        for i in range(F):
-            check(cancel)
-            fr = renderer.frame(i)
-            writer.put(fr.image)
-            for k in arrays:
-                arrays[k][i] = getattr(fr, k)
-            visible[i], area[i] = fr.visible, fr.area_px
-            report(progress, i + 1, F, "rendering")
-        writer.close()
-        ok = True
-    finally:
-        if not ok:
+        writer = _Writer(
+            tmp, out, settings.effects.codec, renderer.fps, (settings.width, settings.height)
+        )
+        ok = False
+        try:
+            for i in range(F):
+                check(cancel)
+                fr = renderer.frame(i)
+                writer.put(fr.image)
+                for k in arrays:
+                    arrays[k][i] = getattr(fr, k)
+                visible[i], area[i] = fr.visible, fr.area_px
+                report(progress, i + 1, F, "rendering")
+            writer.close()
+            ok = True
+        finally:
+            if not ok:
+                with contextlib.suppress(OutputError):
+                    writer.close()
+        _check_reads_back(tmp, F, out)
+        truth = GroundTruth(
+            camera=renderer.camera,
+            fps=renderer.fps,
+            visible=visible,
+            area_px=area,
+            settings=settings.to_json(),
+            suit=renderer.suit_json(),
+            **arrays,
+        )
+        with all_or_nothing():  # the truth is renamed after the video, or not at all
+            save_truth(truth, truth_path_for(out))
             try:
-                writer.close()
-            except OutputError:
-                pass
-            out.unlink(missing_ok=True)
-    truth = GroundTruth(
-        camera=renderer.camera,
-        fps=renderer.fps,
-        visible=visible,
-        area_px=area,
-        settings=settings.to_json(),
-        suit=renderer.suit_json(),
-        **arrays,
-    )
-    save_truth(truth, truth_path_for(out))
+                os.replace(tmp, out)
+            except OSError as exc:
+                raise OutputError(f"cannot write video {out}: {exc.strerror or exc}") from None
+    finally:
+        with contextlib.suppress(OSError):
+            tmp.unlink()  # gone already when renamed
     log.info("rendered %d frames to %s", F, out)
     return truth

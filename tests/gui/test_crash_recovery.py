@@ -16,8 +16,8 @@ POINTS.csv, session, recovery copy, suit profile, render truth, the demo's stamp
 the settings, QSettings (QSaveFile: also write-then-rename). The second test writes each of
 them over an existing file in a process whose file size limit (RLIMIT_FSIZE, a full disk as
 the kernel sees it) stops the write half-way: the old file must be left whole and no
-temporary file left behind. The one writer that is not atomic, the renderer's video, is
-marked as such (strict xfail) until it is.
+temporary file left behind; the renderer's video too (written under a temporary name with
+its extension, checked to read back with every frame, then renamed).
 
 Cost: about 15 s (two starts of the application, 1.5 s of user actions, tracking up to the
 kill; the clip of 3000 small frames is written in about 2 s).
@@ -215,8 +215,6 @@ KINDS = [
     "BVH (write_bvh)", "TRACKS.csv", "POINTS.csv", "session (.tbha)", "recovery copy",
     "suit profile", "render truth (.truth.npz)", "settings (QSettings)", "rendered video",
 ]  # fmt: skip
-NOT_ATOMIC = {"rendered video": "tbha_core.render.clip writes the video in place (cv2.VideoWriter "
-              "on the target path): a failed render destroys an earlier clip"}  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -228,10 +226,7 @@ def interrupted_writes(tmp_path_factory: pytest.TempPathFactory) -> dict[str, An
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("kind", [
-    pytest.param(k, marks=pytest.mark.xfail(strict=True, reason=NOT_ATOMIC[k]))
-    if k in NOT_ATOMIC else k for k in KINDS
-])  # fmt: skip
+@pytest.mark.parametrize("kind", KINDS)
 def test_a_write_cut_short_leaves_the_old_file_whole(
     interrupted_writes: dict[str, Any], kind: str
 ) -> None:
