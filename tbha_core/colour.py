@@ -236,12 +236,13 @@ def membership_windows(
     total = sum(spans)
     px = np.empty((total, 3), np.float32)
     out = np.empty((4, total), np.float32)
-    a = 0
-    for ((x0, y0, x1, y1), forms), n in zip(jobs, spans, strict=True):
-        seg = px[a : a + n]
-        seg.reshape(y1 - y0, x1 - x0, 3)[...] = bgr[y0:y1, x0:x1]
-        out[:, a : a + n] = forms @ seg.T
+    a = start = 0
+    for k, (((x0, y0, x1, y1), forms), n) in enumerate(zip(jobs, spans, strict=True)):
+        px[a : a + n].reshape(y1 - y0, x1 - x0, 3)[...] = bgr[y0:y1, x0:x1]
         a += n
+        if k + 1 == len(jobs) or jobs[k + 1][1] is not forms:  # one product per model
+            out[:, start:a] = forms @ px[start:a].T
+            start = a
     t = _membership_from_forms(out)
     res = []
     a = 0
