@@ -26,6 +26,7 @@ the frame's own white (``colour.estimate_white``). The tolerance slider previews
 
 from __future__ import annotations
 
+import logging
 from dataclasses import replace
 from typing import Any, Protocol
 
@@ -54,6 +55,8 @@ SLIDER_STEPS = 100
 SELECTED_ALPHA = 150
 #: Two worn colours closer than this in (r, g) are hard to tell apart (Suit.closest_colours).
 CLOSE_COLOURS = 0.1
+
+log = logging.getLogger(__name__)
 
 
 def tolerance_to_slider(factor: float) -> int:
@@ -463,7 +466,8 @@ class ColourPanel(QtWidgets.QWidget):
             return
         try:
             suit = load_suit(path)
-        except TbhaError as exc:
+        except TbhaError as exc:  # the panel's line for the user, the details for the log
+            log.warning("cannot load suit profile %s: %s", path, exc, exc_info=True)
             self._say(str(exc), error=True)
             return
         self.adapter.set_suit(suit)
@@ -480,6 +484,7 @@ class ColourPanel(QtWidgets.QWidget):
         try:
             save_suit(self.adapter.suit, path)
         except TbhaError as exc:
+            log.warning("cannot save suit profile %s: %s", path, exc, exc_info=True)
             self._say(str(exc), error=True)
             return
         self._say(f"Saved suit profile to {path}")

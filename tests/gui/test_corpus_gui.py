@@ -253,9 +253,8 @@ def test_gui_row(row, base: Base, make_window, qtbot, tmp_path: Path) -> None:  
     w = make_window(data_dir=tmp_path / "data")
     w.last_error = None
     DOORS[row["gui"].split()[0]](row, case, qtbot, w, base)
-    if row["gui_outcome"] == "error" and row["gui"].split()[0] != "suit":
-        # the details are in the log, with where they came from (the colour panel does not
-        # log its errors: app/colour_panel.py is not this test's owner's; see the report)
+    if row["gui_outcome"] == "error":
+        # the details are in the log, with where they came from (the colour panel's line too)
         text = w.log_path.read_text(encoding="utf-8")
         assert row["gui_says"] in text and "Traceback" in text
         assert f"TBHA {__version__}, Python " in text

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 
 import numpy as np
 import pytest
@@ -234,14 +235,31 @@ def test_save_and_load_a_suit_profile(qtbot, panel, adapter, tmp_path, monkeypat
     assert adapter.suit.colours["red"] == WRONG_RED
 
 
-def test_loading_a_broken_profile_says_why(qtbot, panel, adapter, tmp_path, monkeypatch):
+def test_loading_a_broken_profile_says_why_and_logs_it(
+    qtbot, panel, adapter, tmp_path, monkeypatch, caplog
+):
     bad = tmp_path / "bad.json"
     bad.write_text('{"name": "x", "colours": {}, "joints": {}}')
     monkeypatch.setattr(QtWidgets.QFileDialog, "getOpenFileName", lambda *a, **k: (str(bad), ""))
     suit = adapter.suit
-    qtbot.mouseClick(panel.load_button, LEFT)
+    with caplog.at_level(logging.WARNING, logger="app.colour_panel"):
+        qtbot.mouseClick(panel.load_button, LEFT)
     assert "gives no colour for" in panel.message.text()
     assert adapter.suit == suit
+    # the log has it too, with the file and the traceback (the panel shows one line)
+    (rec,) = [r for r in caplog.records if r.name == "app.colour_panel"]
+    assert str(bad) in rec.getMessage() and "gives no colour for" in rec.getMessage()
+    assert rec.levelno == logging.WARNING and rec.exc_info is not None
+
+
+def test_saving_where_it_cannot_says_why_and_logs_it(qtbot, panel, tmp_path, monkeypatch, caplog):
+    target = tmp_path / "no such folder" / "suit.json"
+    monkeypatch.setattr(QtWidgets.QFileDialog, "getSaveFileName", lambda *a, **k: (str(target), ""))
+    with caplog.at_level(logging.WARNING, logger="app.colour_panel"):
+        qtbot.mouseClick(panel.save_button, LEFT)
+    assert "does not exist" in panel.message.text() and not target.parent.exists()
+    (rec,) = [r for r in caplog.records if r.name == "app.colour_panel"]
+    assert str(target) in rec.getMessage() and "does not exist" in rec.getMessage()
 
 
 def test_swatch_dialog_previews_live_and_commits_on_ok(qtbot, panel, adapter, frame):
