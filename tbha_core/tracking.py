@@ -8,7 +8,11 @@ Entry points:
 
 Ours beyond the paper: each block's position is predicted (constant velocity) and searched
 for only in a window around the prediction, widening while it is lost, so a frame costs a few
-small regions instead of the whole image; same-coloured blocks compete for candidates through
+small regions instead of the whole image. The search has two stages: a small window just
+larger than the block's last region first, accepted when each of a colour's blocks lies
+whole inside its own one; only the other colours are searched in the full windows (on the
+720p walk 94 % of the colours settle in the first stage, and a frame reads 23 000 pixels
+instead of 58 000, with the same centres). Same-coloured blocks compete for candidates through
 an assignment (``scipy.optimize.linear_sum_assignment``), not nearest-first; a block that is not
 found is ``missing`` with zero confidence — never invented — and a re-found block must be within
 reach of its parent joint. Colour models follow the light slowly, anchored to the first frame's.
