@@ -64,8 +64,9 @@ CLIPS: dict[str, Clip] = {
 }
 
 
-#: Paired decode/tracking runs per clip for the speed figure.
-SPEED_RUNS = 5
+#: Paired decode/tracking runs per clip for the speed figure (this machine's speed wanders by
+#: +-30 % from one process to the next; the median of nine pairs is steadier than of five).
+SPEED_RUNS = 9
 
 
 def plain_decode_fps(path: Path) -> float:
@@ -116,7 +117,7 @@ def bench(clip: Clip, use_cli: bool) -> list[str]:
     # The user tells TBHA the actor's height; the benchmark tells it the rendered actor's.
     height = estimate_height(truth.joints3d)
     # Speed on a shared machine: plain decoding and our tracking of the same clip, one after
-    # the other, five times; each pair's ratio, and the median of the five.
+    # the other, SPEED_RUNS times; each pair's ratio, and their median.
     pairs = []
     for _ in range(SPEED_RUNS):
         dec_k = plain_decode_fps(path)
