@@ -2,7 +2,7 @@
 
 UTF-8 JSON, human-readable, one frame per line in the arrays::
 
-    {"format": "tbha-session", "version": 1, "app_version": "0.1.0", "saved": "...",
+    {"format": "tbha-session", "version": 2, "app_version": "0.1.0", "saved": "...",
      "video": {"path": "clip.mp4", "n_frames": 300, "fps": 30.0, "width": 1920, ...},
      "suit": {...}, "range": {"start": 0, "end": 300 | null},
      "labels": {"hip": [x, y] | null, ...} | null,
@@ -10,7 +10,9 @@ UTF-8 JSON, human-readable, one frame per line in the arrays::
      "settings": {"height": 1.75, "focal_mm": null, ..., "tracker": {...}},
      "tracks": {"frames": [...], "x": [[16 values]...], "y": ..., "confidence": ...,
                 "state": ["tttmtt...", ...]} | null,
-     "points": {...} | null, "points_stale": false, "camera": {...} | null,
+     "points": {"frames": [...], "xyz": ..., "flags": ..., "confidence": ...,
+                "bone_lengths": [...], ...} | null,
+     "points_stale": false, "camera": {...} | null,
      "view": {"frame": 12}}
 
 A recovery copy is the same document with ``"recovery": {"session_path": ... | null}``.
@@ -22,8 +24,13 @@ only: the file on disk keeps its version until the session is saved, which write
 one. A file of a newer version is refused with a message that says to update TBHA. To change
 the schema: raise :data:`SCHEMA_VERSION`, add the step from the previous version (a function
 of the parsed JSON, never edited once released), and commit a file written by the previous
-version under ``tests/data/sessions/`` (the tests load every file there). Version 1 is the
-first schema, so the chain is empty today.
+version under ``tests/data/sessions/`` (the tests load every file there).
+
+* Version 1: the first schema.
+* Version 2: the 3D points keep each joint's confidence (``"points": {"confidence": [[16
+  values in 0..1] per frame]}``, :attr:`Points3D.confidence`). A version-1 file had none:
+  :func:`tbha_core.session_steps.v1_to_v2` gives it the confidence its reconstruction
+  had computed.
 
 The decoders here check every value they take (type, range, shape) and raise ``ValueError``
 with a short, one-line reason; :meth:`tbha_core.session.Session.from_dict` prefixes the file
@@ -50,6 +57,7 @@ from tbha_core.atomic import write_text
 from tbha_core.camera import Camera
 from tbha_core.errors import SessionError
 from tbha_core.points import Points3D
+from tbha_core.session_steps import v1_to_v2
 from tbha_core.skeleton import INDEX, JOINTS, N_JOINTS
 from tbha_core.tracks import JointState, Tracks2D
 
@@ -58,15 +66,17 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 SUFFIX = ".tbha"
 FORMAT = "tbha-session"
 
 #: A schema step: the parsed JSON of version v (a private copy) -> the JSON of version v + 1.
 Migration = Callable[[dict[str, Any]], dict[str, Any]]
-#: ``MIGRATIONS[v]`` turns a version-``v`` document into version ``v + 1`` (empty: v1 is
-#: the first schema). See the module docstring for how to add one.
-MIGRATIONS: dict[int, Migration] = {}
+
+
+#: ``MIGRATIONS[v]`` turns a version-``v`` document into version ``v + 1``. See the module
+#: docstring for how to add one.
+MIGRATIONS: dict[int, Migration] = {1: v1_to_v2}
 
 #: Corrections: video frame -> joint index -> (x, y) pixels.
 Corrections = dict[int, dict[int, tuple[float, float]]]
@@ -414,6 +424,7 @@ def points_to_dict(p: Points3D) -> dict[str, Any]:
         "frames": [int(f) for f in p.frames],
         "xyz": [[_num(v) for v in row.reshape(-1)] for row in p.xyz],
         "flags": [[int(v) for v in row] for row in p.flags],
+        "confidence": [[float(v) for v in row] for row in p.confidence],
         "bone_lengths": [float(v) for v in p.bone_lengths],
         "meta": meta,
     }
@@ -431,6 +442,9 @@ def points_from_dict(d: Any, camera: Camera | None, n_frames: int = 0) -> Points
         ],
         dtype=np.uint8,
     )
+    conf = _rows(d["confidence"], n, N_JOINTS, "confidence", allow_null=False)
+    if np.any((conf < 0) | (conf > 1)):
+        raise ValueError("confidence must lie in 0..1")
     bones = np.array(
         [real(v, "bone length", lo=0.0) for v in seq(d["bone_lengths"], "bone_lengths", N_JOINTS)]
     )
@@ -443,7 +457,14 @@ def points_from_dict(d: Any, camera: Camera | None, n_frames: int = 0) -> Points
         meta[str(k)] = v
     fps = real(d.get("fps", 30.0), "points fps", positive=True)
     return Points3D(
-        frames, xyz.reshape(n, N_JOINTS, 3), flags.reshape(n, N_JOINTS), bones, camera, fps, meta
+        frames,
+        xyz.reshape(n, N_JOINTS, 3),
+        flags.reshape(n, N_JOINTS),
+        bones,
+        camera,
+        fps,
+        meta,
+        conf.reshape(n, N_JOINTS),
     )
 
 

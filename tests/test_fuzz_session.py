@@ -2,14 +2,15 @@
 ``Session.load``, ``find_recovery``) and the session file's round trip.
 
 Inputs: a session written by ``Session.save`` (tracks with missing, interpolated and corrected
-joints, labels, a correction, a camera, 3D points, settings), its recovery copy and the
-committed version-1 files of tests/data/sessions, mutated as bytes and text and as JSON (see
-test_fuzz_common); arbitrary bytes. ``Session.load`` and ``Session.from_dict`` must give a
-session or raise :class:`SessionError` with one line; ``find_recovery`` must skip what it
-cannot read. A session that is accepted can be saved again (no NaN, nothing unwritable)
-and reads back the same. Generated sessions (random clip size and length, labels, tracks
-of any states, corrections, settings, camera and points or none) saved and loaded give the
-same session exactly: JSON keeps every float's digits.
+joints, labels, a correction, a camera, 3D points and their confidence, settings), its
+recovery copy and the committed files of tests/data/sessions (versions 1 and 2), mutated
+as bytes and text and as JSON (see test_fuzz_common); arbitrary bytes. ``Session.load``
+and ``Session.from_dict`` must give a session or raise :class:`SessionError` with one
+line; ``find_recovery`` must skip what it cannot read. A session that is accepted can be
+saved again (no NaN, nothing unwritable) and reads back the same. Generated sessions
+(random clip size and length, labels, tracks of any states, corrections, settings, camera
+and points with or without their confidence, or none) saved and loaded give the same
+session exactly: JSON keeps every float's digits.
 """
 
 from __future__ import annotations
@@ -112,6 +113,7 @@ def _session(folder: Path) -> Session:
         cam,
         25.0,
         {"rms": 1.5},
+        rng.uniform(0, 1, (6, N_JOINTS)),
     )
     s.set_points(pts, cam)
     s.set_settings(height=1.62, hfov_deg=70.0)
@@ -267,6 +269,8 @@ def sessions(draw: st.DrawFn, folder: Path) -> Session:
         xyz = rng.normal(size=(t.n_frames, N_JOINTS, 3))
         xyz[rng.random((t.n_frames, N_JOINTS)) < 0.1] = np.nan
         flags = rng.integers(0, 8, (t.n_frames, N_JOINTS)).astype(np.uint8)
+        # the reconstruction's confidence, or none given (derived from the flags)
+        conf = rng.uniform(0, 1, flags.shape) if draw(st.booleans()) else None
         pts = Points3D(
             t.frames,
             xyz,
@@ -275,6 +279,7 @@ def sessions(draw: st.DrawFn, folder: Path) -> Session:
             cam,
             t.fps,
             {"rms": float(rng.uniform(0, 2)), "method": "robust"},
+            conf,  # type: ignore[arg-type]
         )
         s.set_points(pts, cam)
     s.set_frame(draw(st.integers(0, n - 1)))
@@ -331,4 +336,5 @@ def test_generated_sessions_round_trip(workdir: Path, s: Session) -> None:
     if s.points is not None:
         np.testing.assert_array_equal(t.points.xyz, s.points.xyz)
         np.testing.assert_array_equal(t.points.flags, s.points.flags)
+        np.testing.assert_array_equal(t.points.confidence, s.points.confidence)
         assert t.camera.to_dict() == s.camera.to_dict()

@@ -13,6 +13,7 @@ from tbha_core.camera import Camera
 from tbha_core.errors import SessionError
 from tbha_core.points import Points3D
 from tbha_core.session import (
+    SCHEMA_VERSION,
     MissingVideoError,
     Session,
     VideoRef,
@@ -72,6 +73,7 @@ def _session(tmp_path: Path) -> Session:
         cam,
         25.0,
         {"rms": 1.5},
+        np.random.default_rng(3).uniform(0, 1, (20, N_JOINTS)),
     )
     s.set_points(pts, cam)
     s.set_settings(height=1.62, hfov_deg=70.0)
@@ -118,7 +120,7 @@ def test_save_and_load_restore_the_exact_state(tmp_path: Path) -> None:
     assert not s.is_dirty
     text = path.read_text(encoding="utf-8")
     d = json.loads(text)
-    assert d["version"] == 1 and d["format"] == "tbha-session"
+    assert d["version"] == SCHEMA_VERSION == 2 and d["format"] == "tbha-session"
     assert d["video"]["path"] == "clip.mp4"  # beside the session: relative
     assert d["corrections"] == {"12": {"l_hand": [101.25, 77.5]}}
     assert d["tracks"]["state"][3][5] == "m"
@@ -132,6 +134,8 @@ def test_save_and_load_restore_the_exact_state(tmp_path: Path) -> None:
     np.testing.assert_array_equal(t.tracks.confidence, s.tracks.confidence)
     np.testing.assert_array_equal(t.points.xyz, s.points.xyz)
     np.testing.assert_array_equal(t.points.bone_lengths, s.points.bone_lengths)
+    np.testing.assert_array_equal(t.points.confidence, s.points.confidence)
+    assert t.points.confidence[4, 6] == 0.0 and 0 < t.points.confidence[4, 5] < 1
     assert t.camera.to_dict() == s.camera.to_dict()
     assert t.settings == s.settings and t.suit == s.suit
     assert t.corrections == s.corrections and t.frame == 9 and not t.points_stale
@@ -166,7 +170,7 @@ def test_missing_video_names_the_path_and_how_to_relocate(tmp_path: Path) -> Non
     "edit,message",
     [
         (lambda t: t[: len(t) // 2], r"line \d+: not valid JSON"),
-        (lambda t: t.replace('"version": 1', '"version": 7'), r"newer TBHA .* update TBHA"),
+        (lambda t: t.replace('"version": 2', '"version": 7'), r"newer TBHA .* update TBHA"),
         (lambda t: t.replace('"format": "tbha-session"', '"format": "x"'), "is not a TBHA session"),
         (
             lambda t: t.replace('"l_hand": [101.25, 77.5]', '"l_wrist": [1, 2]'),
