@@ -18,24 +18,20 @@ import numpy as np
 import pytest
 from corpus.faults import simulate
 from corpus.makers import MAKERS, PRECIOUS, Base, Case, build_base, make
-from corpus.table import OUTPUTS, PROGRESS, gui_rows, load_rows, placeholders, problems
+from corpus.table import (
+    OUTPUTS,
+    PROGRESS,
+    gui_rows,
+    load_rows,
+    params,
+    placeholders,
+    problems,
+)
 
 from tbha_core import __version__
 from tbha_core.cli import LOG_NAME, main
 
 ROWS = load_rows()
-
-#: Rows that fail today because of code this module's owner does not own: the failure, named.
-XFAIL: dict[str, str] = {}  # none today (bvh-huge: fixed in the reader, 3d3442e)
-
-
-def _params() -> list[object]:
-    return [
-        pytest.param(r, id=r["id"], marks=[pytest.mark.xfail(strict=True, reason=XFAIL[r["id"]])])
-        if r["id"] in XFAIL
-        else pytest.param(r, id=r["id"])
-        for r in ROWS
-    ]
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +85,7 @@ def _check_outputs(template: str, case: Case) -> None:
     assert not [n for n in case.listing() if n.endswith(".tmp")], "a temporary file was left"
 
 
-@pytest.mark.parametrize("row", _params())
+@pytest.mark.parametrize("row", params(ROWS, "cli"))
 def test_cli_row(row, base: Base, tmp_path: Path, capfd, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
     case = make(row["id"], tmp_path / "case", base)

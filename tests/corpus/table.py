@@ -6,6 +6,8 @@ import re
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10: pytest's own dependency
@@ -27,6 +29,11 @@ PROGRESS = re.compile(r"^[^:]+(: [^:]+)?: \d+% \(\d+/\d+\)$")
 
 Row = dict[str, Any]
 
+#: Rows that fail today because of code the corpus tests' owner does not own, by the test
+#: they fail in ("cli": tests/test_corpus_cli.py, "gui": tests/gui/test_corpus_gui.py):
+#: row id -> the failure, named. None today (bvh-huge: fixed in the reader, 3d3442e).
+XFAIL: dict[str, dict[str, str]] = {"cli": {}, "gui": {}}
+
 
 def load_rows() -> list[Row]:
     with open(TABLE, "rb") as fh:
@@ -39,6 +46,18 @@ def placeholders(template: str) -> list[str]:
 
 def gui_rows(rows: list[Row]) -> list[Row]:
     return [r for r in rows if r["gui"] != "none"]
+
+
+def params(rows: list[Row], where: str) -> list[Any]:
+    """``rows`` as pytest parameters named by their ids; those in ``XFAIL[where]`` marked as
+    strict expected failures with the failure named."""
+    known = XFAIL[where]
+    return [
+        pytest.param(r, id=r["id"], marks=[pytest.mark.xfail(strict=True, reason=known[r["id"]])])
+        if r["id"] in known
+        else pytest.param(r, id=r["id"])
+        for r in rows
+    ]
 
 
 def problems(row: Row) -> list[str]:

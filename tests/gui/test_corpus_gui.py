@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from corpus.faults import simulate
 from corpus.makers import PRECIOUS, Base, Case, build_base, make
-from corpus.table import gui_rows, load_rows
+from corpus.table import gui_rows, load_rows, params
 from guitest import answer_next_dialog, fill_file_dialog, wait_idle
 from PySide6.QtCore import Qt, QUrl
 from PySide6.QtGui import QDesktopServices
@@ -29,18 +29,6 @@ from tbha_core.tracks import JointState
 
 ROWS = load_rows()
 GUI_ROWS = gui_rows(ROWS)
-
-#: Rows that fail today because of code this module's owner does not own: the failure, named.
-XFAIL: dict[str, str] = {}  # none today (bvh-huge: fixed in the reader, 3d3442e)
-
-
-def _params() -> list[object]:
-    return [
-        pytest.param(r, id=r["id"], marks=[pytest.mark.xfail(strict=True, reason=XFAIL[r["id"]])])
-        if r["id"] in XFAIL
-        else pytest.param(r, id=r["id"])
-        for r in GUI_ROWS
-    ]
 
 
 @pytest.fixture(scope="module")
@@ -247,7 +235,7 @@ DOORS = {
 }
 
 
-@pytest.mark.parametrize("row", _params())
+@pytest.mark.parametrize("row", params(GUI_ROWS, "gui"))
 def test_gui_row(row, base: Base, make_window, qtbot, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     case = make(row["id"], tmp_path / "case", base)
     w = make_window(data_dir=tmp_path / "data")
