@@ -28,6 +28,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
+from session_builders import StandInVideo, filled_session
 from test_fuzz_common import (
     Tally,
     fuzz,
@@ -42,7 +43,7 @@ from tbha_core.camera import Camera
 from tbha_core.errors import SessionError
 from tbha_core.points import Points3D
 from tbha_core.session import Session, SessionSettings, VideoRef, find_recovery, write_recovery
-from tbha_core.skeleton import INDEX, JOINTS, N_JOINTS
+from tbha_core.skeleton import JOINTS, N_JOINTS
 from tbha_core.suit import default_suit
 from tbha_core.tracking import TrackerOptions
 from tbha_core.tracks import JointState, Tracks2D
@@ -69,56 +70,14 @@ TALLY = Tally("session")
 _report = tally_report(TALLY, N_MUTATED + 3 * N_JSON + N_BYTES + N_GENERATED)
 
 
-class _Video:
-    def __init__(self, path: Path, n: int = 6, width: int = 320, height: int = 240,
-                 fps: float = 25.0) -> None:  # fmt: skip
-        self.path, self.n_frames, self.fps = path, n, fps
-        self.width, self.height = width, height
-
-
 def _session(folder: Path) -> Session:
-    """A small session with every part filled in, its video (a name only) in ``folder``."""
-    video = folder / "clip.mp4"
-    video.write_bytes(b"")
-    s = Session(default_suit())
-    s.set_video(VideoRef.of(_Video(video)))
-    labels = np.full((N_JOINTS, 2), 10.0)
-    labels[3] = np.nan
-    s.set_labels(labels)
+    """A small session with every part filled in (6 frames, all drawn from one generator),
+    its video (a name only) in ``folder``."""
     rng = np.random.default_rng(1)
-    xy = rng.uniform(0, 300, (6, N_JOINTS, 2))
-    state = np.zeros((6, N_JOINTS), np.uint8)
-    state[3, 5], xy[3, 5] = JointState.MISSING, np.nan
-    state[4, 2] = JointState.INTERPOLATED
-    conf = np.where(state == JointState.MISSING, 0.0, rng.uniform(0.5, 1.0, (6, N_JOINTS)))
-    s.set_tracks(Tracks2D(np.arange(6), xy, conf, state, (320, 240), 25.0))
-    s.add_correction(2, INDEX["l_hand"], (101.25, 77.5))
-    cam = Camera(
-        f=400.0,
-        cx=160.0,
-        cy=120.0,
-        t=np.array([0.0, 0.0, 4.0]),
-        width=320,
-        height=240,
-        method="prior:hfov=65",
-        rms_px=0.7,
-    )
-    xyz = rng.normal(size=(6, N_JOINTS, 3))
-    xyz[4, 6] = np.nan
-    pts = Points3D(
-        np.arange(6),
-        xyz,
-        np.zeros((6, N_JOINTS), np.uint8),
-        np.linspace(0, 0.5, N_JOINTS),
-        cam,
-        25.0,
-        {"rms": 1.5},
-        rng.uniform(0, 1, (6, N_JOINTS)),
-    )
-    s.set_points(pts, cam)
-    s.set_settings(height=1.62, hfov_deg=70.0)
-    s.set_frame(4)
-    return s
+    return filled_session(
+        folder, 6, interpolated=(4, 2), corrected_frame=2, frame=4, video_bytes=b"",
+        rngs=(rng, rng, rng),
+    )  # fmt: skip
 
 
 #: Where the fuzzed files and their video are (made by the seeds, then by the fixture).
@@ -149,8 +108,8 @@ def workdir() -> Iterator[Path]:
     shutil.rmtree(FOLDER)
 
 
-def _opener(path: Path) -> _Video:
-    return _Video(path)
+def _opener(path: Path) -> StandInVideo:
+    return StandInVideo(path, 6)
 
 
 def _comparable(doc: dict[str, Any]) -> dict[str, Any]:
@@ -163,7 +122,7 @@ def _check_session(s: Session, workdir: Path) -> None:
     s.save(again)
     v = s.video
     t, _ = Session.load(
-        again, opener=lambda p: v and _Video(p, v.n_frames, v.width, v.height, v.fps)
+        again, opener=lambda p: v and StandInVideo(p, v.n_frames, v.width, v.height, v.fps)
     )
     base = again.parent.resolve()
     assert _comparable(t.to_dict(base)) == _comparable(s.to_dict(base))
@@ -316,7 +275,7 @@ def test_generated_sessions_round_trip(workdir: Path, s: Session) -> None:
     loaded = TALLY.run(
         "round trip: save -> load",
         lambda: Session.load(
-            path, opener=lambda p: _Video(p, v.n_frames, v.width, v.height, v.fps)
+            path, opener=lambda p: StandInVideo(p, v.n_frames, v.width, v.height, v.fps)
         ),
         SessionError,
     )

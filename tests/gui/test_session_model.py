@@ -8,10 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from session_builders import StandInVideo, filled_session
 
-from tbha_core.camera import Camera
 from tbha_core.errors import SessionError
-from tbha_core.points import Points3D
 from tbha_core.session import (
     SCHEMA_VERSION,
     MissingVideoError,
@@ -23,66 +22,16 @@ from tbha_core.session import (
     write_recovery,
 )
 from tbha_core.skeleton import INDEX, N_JOINTS
-from tbha_core.suit import default_suit
 from tbha_core.tracks import JointState, Tracks2D
 
 
-class _Video:
-    def __init__(self, path: Path, n: int = 20) -> None:
-        self.path, self.n_frames, self.fps, self.width, self.height = path, n, 25.0, 320, 240
-
-
-def _tracks(n: int = 20) -> Tracks2D:
-    rng = np.random.default_rng(1)
-    xy = rng.uniform(0, 300, (n, N_JOINTS, 2))
-    state = np.zeros((n, N_JOINTS), np.uint8)
-    state[3, 5] = JointState.MISSING
-    xy[3, 5] = np.nan
-    state[7, 2] = JointState.INTERPOLATED
-    conf = np.where(state == JointState.MISSING, 0.0, rng.uniform(0.5, 1.0, (n, N_JOINTS)))
-    return Tracks2D(np.arange(n), xy, conf, state, (320, 240), 25.0)
-
-
 def _session(tmp_path: Path) -> Session:
-    video = tmp_path / "clip.mp4"
-    video.write_bytes(b"not really a video")
-    s = Session(default_suit())
-    s.set_video(VideoRef.of(_Video(video)))
-    labels = np.full((N_JOINTS, 2), 10.0)
-    labels[3] = np.nan
-    s.set_labels(labels)
-    s.set_tracks(_tracks())
-    s.add_correction(12, INDEX["l_hand"], (101.25, 77.5))
-    cam = Camera(
-        f=400.0,
-        cx=160.0,
-        cy=120.0,
-        t=np.array([0.0, 0.0, 4.0]),
-        width=320,
-        height=240,
-        method="prior:hfov=65",
-        rms_px=0.7,
-    )
-    xyz = np.random.default_rng(2).normal(size=(20, N_JOINTS, 3))
-    xyz[4, 6] = np.nan
-    pts = Points3D(
-        np.arange(20),
-        xyz,
-        np.zeros((20, N_JOINTS), np.uint8),
-        np.linspace(0, 0.5, N_JOINTS),
-        cam,
-        25.0,
-        {"rms": 1.5},
-        np.random.default_rng(3).uniform(0, 1, (20, N_JOINTS)),
-    )
-    s.set_points(pts, cam)
-    s.set_settings(height=1.62, hfov_deg=70.0)
-    s.set_frame(9)
-    return s
+    """20 frames, the left hand corrected on frame 12, viewing frame 9."""
+    return filled_session(tmp_path)
 
 
-def _opener(path: Path) -> _Video:
-    return _Video(path)
+def _opener(path: Path) -> StandInVideo:
+    return StandInVideo(path)
 
 
 def test_events_fire_per_concern_and_mark_dirty(tmp_path: Path) -> None:
@@ -90,7 +39,7 @@ def test_events_fire_per_concern_and_mark_dirty(tmp_path: Path) -> None:
     seen: list[str] = []
     for c in ("video", "labels", "corrections", "tracks", "dirty", "frame", "settings"):
         s.events.connect(c, lambda c=c: seen.append(c))
-    s.set_video(VideoRef.of(_Video(tmp_path / "a.mp4")))
+    s.set_video(VideoRef.of(StandInVideo(tmp_path / "a.mp4")))
     assert "video" in seen and "dirty" in seen and s.is_dirty
     seen.clear()
     s.set_frame(3)
@@ -163,7 +112,9 @@ def test_missing_video_names_the_path_and_how_to_relocate(tmp_path: Path) -> Non
     t, _ = Session.load(tmp_path / "work.tbha", video_path=elsewhere, opener=_opener)
     assert t.video.path == elsewhere and t.tracks is not None
     with pytest.raises(SessionError, match="not the session's video: it has 5 frames"):
-        Session.load(tmp_path / "work.tbha", video_path=elsewhere, opener=lambda p: _Video(p, n=5))
+        Session.load(
+            tmp_path / "work.tbha", video_path=elsewhere, opener=lambda p: StandInVideo(p, n=5)
+        )
 
 
 @pytest.mark.parametrize(
