@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bvh_helpers import OUR_NAMES, our_points, random_poses
 from scipy.spatial.transform import Rotation
 
 from tbha_core.bvh import BvhMotion, forward_kinematics, read_bvh, rest_pose, world_pose
@@ -288,51 +289,6 @@ def test_bone_lengths_are_rigid_under_fk() -> None:
 
 # --------------------------------------------------------------------------- writer
 
-OUR_ORDER = (
-    "Hips",
-    "Chest",
-    "Neck",
-    "Head",
-    "RightShoulder",
-    "RightElbow",
-    "RightWrist",
-    "LeftShoulder",
-    "LeftElbow",
-    "LeftWrist",
-    "RightHip",
-    "RightKnee",
-    "RightAnkle",
-    "LeftHip",
-    "LeftKnee",
-    "LeftAnkle",
-)  # at our joints, in skeleton.JOINTS order
-
-
-def _our_points(bvh: BvhMotion, units: str) -> np.ndarray:
-    """FK of a file we wrote, at our 16 joints, back in metres."""
-    from tbha_core.bvh_write import WRITE_UNITS
-
-    idx = [bvh.index(n) for n in OUR_ORDER]
-    pose = world_pose(bvh)
-    points = pose.positions[:, idx]
-    head_end = bvh.end_site_parents.index(bvh.index("Head"))
-    points[:, 3] = 0.5 * (points[:, 3] + pose.end_sites[:, head_end])  # the head centre
-    return points * WRITE_UNITS[units]
-
-
-def _random_poses(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Poses with every bone in a random direction and the prior bone lengths."""
-    from tbha_core.skeleton import BONES, prior_bone_lengths
-
-    rng = np.random.default_rng(seed)
-    lengths = prior_bone_lengths(1.8)
-    p = np.zeros((n, 16, 3))
-    p[:, 0] = rng.normal(size=(n, 3))
-    for parent, child in BONES:
-        d = rng.normal(size=(n, 3))
-        p[:, child] = p[:, parent] + d / np.linalg.norm(d, axis=1, keepdims=True) * lengths[child]
-    return p, lengths
-
 
 @pytest.fixture(scope="module")
 def walk_points() -> tuple[np.ndarray, np.ndarray, float]:
@@ -361,7 +317,7 @@ def test_written_cmu_walk_reproduces_the_points(
         f"{a}rotation" for a in order
     )
     assert back.frame_time == pytest.approx(1 / fps)
-    error = np.linalg.norm(_our_points(back, units) - points, axis=-1)
+    error = np.linalg.norm(our_points(back, units) - points, axis=-1)
     assert error.max() < 1e-5  # 0.01 mm in every frame
 
 
@@ -369,18 +325,18 @@ def test_written_cmu_walk_reproduces_the_points(
 def test_random_poses_round_trip(tmp_path: Path, order: str) -> None:
     from tbha_core.bvh_write import write_bvh
 
-    points, lengths = _random_poses(300, seed=len(order) + ord(order[0]))
+    points, lengths = random_poses(np.random.default_rng(len(order) + ord(order[0])), 300, 1.8)
     write_bvh(tmp_path / "r.bvh", points, lengths, 30.0, rotation_order=order)
     back = read_bvh(tmp_path / "r.bvh")
-    assert np.abs(_our_points(back, "cm") - points).max() < 1e-5
+    assert np.abs(our_points(back, "cm") - points).max() < 1e-5
 
 
 def test_in_memory_build_is_exact() -> None:
     from tbha_core.bvh_write import build_bvh
 
-    points, lengths = _random_poses(200, seed=11)
+    points, lengths = random_poses(np.random.default_rng(11), 200, 1.8)
     bvh = build_bvh(points, lengths, 25.0, units="m")
-    assert np.abs(_our_points(bvh, "m") - points).max() < 1e-12
+    assert np.abs(our_points(bvh, "m") - points).max() < 1e-12
 
 
 def test_units_scale_offsets_and_root_position(
@@ -401,9 +357,9 @@ def test_units_scale_offsets_and_root_position(
 def test_export_skeleton_layout() -> None:
     from tbha_core.bvh_write import build_bvh
 
-    points, lengths = _random_poses(3, seed=5)
+    points, lengths = random_poses(np.random.default_rng(5), 3, 1.8)
     bvh = build_bvh(points, lengths, 30.0, units="m")
-    assert set(OUR_ORDER) <= set(bvh.names)
+    assert set(OUR_NAMES) <= set(bvh.names)
     assert all(len(c) == 3 for c in bvh.channels[1:]) and len(bvh.channels[0]) == 6
     ends = {bvh.names[p] for p in bvh.end_site_parents}
     assert ends == {"Head", "RightWrist", "LeftWrist", "RightAnkle", "LeftAnkle"}
@@ -459,18 +415,18 @@ def test_non_rigid_input_keeps_bone_lengths_and_directions(
 ) -> None:
     from tbha_core.bvh_write import build_bvh, fit_bone_lengths
 
-    points, lengths = _random_poses(50, seed=2)
+    points, lengths = random_poses(np.random.default_rng(2), 50, 1.8)
     noisy = points + np.random.default_rng(0).normal(scale=0.01, size=points.shape)
     with caplog.at_level(logging.WARNING, logger="tbha_core.bvh_write"):
         bvh = build_bvh(noisy, lengths, 30.0, units="m")
     assert "differ from the bone lengths" in caplog.text
-    np.testing.assert_allclose(_our_points(bvh, "m"), fit_bone_lengths(noisy, lengths), atol=1e-12)
+    np.testing.assert_allclose(our_points(bvh, "m"), fit_bone_lengths(noisy, lengths), atol=1e-12)
 
 
 def test_missing_joints_hold_the_last_known_rotation() -> None:
     from tbha_core.bvh_write import build_bvh
 
-    points, lengths = _random_poses(40, seed=9)
+    points, lengths = random_poses(np.random.default_rng(9), 40, 1.8)
     holed = points.copy()
     holed[10:15, 6] = np.nan  # right hand unknown: the elbow keeps its rotation
     holed[:3, 0] = np.nan  # hip unknown at the start: first known position
@@ -482,7 +438,7 @@ def test_missing_joints_hold_the_last_known_rotation() -> None:
         np.repeat(bvh.motion[9:10, elbow : elbow + 3], 5, axis=0),
     )
     np.testing.assert_allclose(bvh.motion[:3, :3], np.repeat(points[3:4, 0], 3, axis=0))
-    fk = _our_points(bvh, "m")
+    fk = our_points(bvh, "m")
     good = np.ones(40, dtype=bool)
     good[:3] = good[10:15] = False
     np.testing.assert_allclose(fk[good], points[good], atol=1e-9)
@@ -492,7 +448,7 @@ def test_write_errors(tmp_path: Path) -> None:
     from tbha_core.bvh_write import build_bvh, write_bvh
     from tbha_core.errors import InputError, OutputError
 
-    points, lengths = _random_poses(2, seed=1)
+    points, lengths = random_poses(np.random.default_rng(1), 2, 1.8)
     with pytest.raises(InputError, match="units"):
         build_bvh(points, lengths, 30.0, units="km")
     with pytest.raises(InputError, match="rotation_order"):

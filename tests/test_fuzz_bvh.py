@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bvh_helpers import our_points, random_poses
 from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
@@ -82,23 +83,13 @@ def _cut(text: str, frames: int = 3) -> str:
 
 def _our_exports(folder: Path) -> list[str]:
     rng = np.random.default_rng(3)
-    points, lengths = _random_poses(rng, 3)
+    points, lengths = random_poses(rng, 3)
     out = []
     for preset in ("generic", "max-biped"):
         path = folder / f"{preset}.bvh"
         write_bvh(path, points, lengths, 30.0, preset=preset)
         out.append(path.read_text(encoding="utf-8"))
     return out
-
-
-def _random_poses(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
-    lengths = prior_bone_lengths(1.75)
-    p = np.zeros((n, 16, 3))
-    p[:, 0] = rng.normal(size=(n, 3))
-    for parent, child in BONES:
-        d = rng.normal(size=(n, 3))
-        p[:, child] = p[:, parent] + d / np.linalg.norm(d, axis=1, keepdims=True) * lengths[child]
-    return p, lengths
 
 
 @pytest.fixture(scope="module")
@@ -448,25 +439,13 @@ def test_written_motion_reads_back(
     bvh = TALLY.run("round trip: write_bvh -> read_bvh", lambda: read_bvh(path), BvhError)
     assert bvh is not None
     assert bvh.frame_time == pytest.approx(1 / fps, rel=1e-9)
-    idx = [bvh.index(n) for n in OUR_NAMES]
-    pose = world_pose(bvh)
-    ours = pose.positions[:, idx]
-    head_end = bvh.end_site_parents.index(bvh.index("Head"))
-    ours[:, 3] = 0.5 * (ours[:, 3] + pose.end_sites[:, head_end])
-    assert np.abs(ours * WRITE_UNITS[units] - points).max() < 1e-5
+    assert np.abs(our_points(bvh, units) - points).max() < 1e-5
     loaded = TALLY.run("round trip: write_bvh -> load_motion", lambda: load_motion(path),
                        InputError)  # fmt: skip
     assert loaded is not None and loaded.n_frames == len(points)
     shift = loaded.positions - points  # the same, but standing on the floor (Y = 0)
     assert np.abs(shift[..., [0, 2]]).max() < 1e-5
     assert np.ptp(shift[..., 1]) < 1e-5
-
-
-OUR_NAMES = (
-    "Hips", "Chest", "Neck", "Head", "RightShoulder", "RightElbow", "RightWrist",
-    "LeftShoulder", "LeftElbow", "LeftWrist", "RightHip", "RightKnee", "RightAnkle",
-    "LeftHip", "LeftKnee", "LeftAnkle",
-)  # fmt: skip  # at our joints, in skeleton.JOINTS order
 
 
 def test_rotation_orders_are_all_permutations() -> None:
