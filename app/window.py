@@ -18,13 +18,11 @@ from typing import Any
 import numpy as np
 from PySide6.QtCore import QByteArray, QSettings, QStandardPaths, Qt, QTimer, QUrl, Signal
 from PySide6.QtGui import (
-    QAction,
     QCloseEvent,
     QDesktopServices,
     QDragEnterEvent,
     QDropEvent,
     QGuiApplication,
-    QKeySequence,
 )
 from PySide6.QtWidgets import (
     QApplication,
@@ -33,14 +31,11 @@ from PySide6.QtWidgets import (
     QLabel,
     QMainWindow,
     QMessageBox,
-    QProgressBar,
-    QPushButton,
-    QStyle,
-    QToolBar,
     QUndoView,
     QWidget,
 )
 
+from app.commands import build_commands
 from app.errors import setup_logging, show_error
 from app.session_qt import SessionQt
 from app.timeline import Timeline
@@ -134,10 +129,7 @@ class MainWindow(QMainWindow):
         self.setCentralWidget(self.panel)
         self.timeline = Timeline(self.sq)
         self._build_docks()
-        self._build_actions()
-        self._build_menus()
-        self._build_toolbar()
-        self._build_status()
+        build_commands(self)
         self._default_state = self.saveState(LAYOUT_VERSION)
 
         sq_ = self.sq
@@ -219,270 +211,6 @@ class MainWindow(QMainWindow):
         self.resizeDocks([self.preview_dock], [460], Qt.Orientation.Horizontal)
         self.resizeDocks([self.timeline_dock], [300], Qt.Orientation.Vertical)
         self.colour_dock.visibilityChanged.connect(self.view.set_mask_visible)
-
-    def _act(
-        self,
-        text: str,
-        slot: Any,
-        shortcut: Any = None,
-        tip: str = "",
-        icon: QStyle.StandardPixmap | None = None,
-    ) -> QAction:
-        a = QAction(text, self)
-        if shortcut is not None:
-            a.setShortcuts(shortcut if isinstance(shortcut, list) else [QKeySequence(shortcut)])
-        if tip:
-            a.setToolTip(tip)
-            a.setStatusTip(tip)
-        if icon is not None:
-            a.setIcon(self.style().standardIcon(icon))
-        a.triggered.connect(lambda _=False: self._guard(slot))
-        self.addAction(a)  # shortcuts work whatever has the focus
-        return a
-
-    def _guard(self, slot: Any) -> None:
-        try:
-            slot()
-        except Exception as exc:
-            self.error(exc)
-
-    def _build_actions(self) -> None:
-        S = QStyle.StandardPixmap
-        K = QKeySequence.StandardKey
-        self.open_action = self._act(
-            "&Open…",
-            self.open_dialog,
-            K.Open,
-            "Open a video or a saved session (Ctrl+O)",
-            S.SP_DialogOpenButton,
-        )
-        self.save_action = self._act(
-            "&Save", self.save, K.Save, "Save the session (Ctrl+S)", S.SP_DialogSaveButton
-        )
-        self.save_as_action = self._act(
-            "Save &As…", self.save_as, "Ctrl+Shift+S", "Save the session to a new file"
-        )
-        self.export_action = self._act(
-            "&Export BVH…",
-            self.export,
-            "Ctrl+E",
-            "Write the 3D animation as a BVH file (Ctrl+E)",
-            S.SP_DialogApplyButton,
-        )
-        self.quit_action = self._act("&Quit", self.close, K.Quit, "Quit TBHA")
-        self.undo_action = self.sq.undo_stack.createUndoAction(self, "&Undo")
-        self.undo_action.setShortcuts([QKeySequence("Ctrl+Z")])
-        self.redo_action = self.sq.undo_stack.createRedoAction(self, "&Redo")
-        self.redo_action.setShortcuts([QKeySequence("Ctrl+Shift+Z"), QKeySequence("Ctrl+Y")])
-        self.addAction(self.undo_action)
-        self.addAction(self.redo_action)
-        self.fit_action = self._act(
-            "&Fit to Window", self.view.fit, "F", "Show the whole frame (F)"
-        )
-        self.actor_action = self._act(
-            "Zoom to &Actor", self.view.fit_actor, "A", "Zoom onto the actor's blocks (A)"
-        )
-        self.zoom_in_action = self._act(
-            "Zoom &In",
-            lambda: self.view.zoom(1.25),
-            [QKeySequence("+"), QKeySequence("=")],
-            "Zoom in",
-        )
-        self.zoom_out_action = self._act("Zoom &Out", lambda: self.view.zoom(0.8), "-", "Zoom out")
-        self.names_action = self._act(
-            "Show Joint &Names", lambda: None, "Ctrl+L", "Show every joint's name on the video"
-        )
-        self.names_action.setCheckable(True)
-        self.names_action.toggled.connect(self.panel.names.setChecked)
-        self.panel.names.toggled.connect(self.names_action.setChecked)
-        self.reset_layout_action = self._act(
-            "&Reset Layout", self.reset_layout, None, "Put every panel back where it started"
-        )
-        self.play_action = self._act(
-            "&Play / Pause",
-            self.timeline.toggle_playing,
-            "Space",
-            "Play or pause at the clip's frame rate (Space)",
-            S.SP_MediaPlay,
-        )
-        step = self.step
-        self.next_action = self._act("Next Frame", lambda: step(1), "Right", "One frame on (→)")
-        self.prev_action = self._act(
-            "Previous Frame", lambda: step(-1), "Left", "One frame back (←)"
-        )
-        self.next10_action = self._act(
-            "Ten Frames On", lambda: step(10), "Shift+Right", "Ten frames on (Shift+→)"
-        )
-        self.prev10_action = self._act(
-            "Ten Frames Back", lambda: step(-10), "Shift+Left", "Ten frames back (Shift+←)"
-        )
-        self.first_action = self._act(
-            "First Frame", lambda: self.sq.set_frame(0), "Home", "First frame (Home)"
-        )
-        self.last_action = self._act(
-            "Last Frame", lambda: self.sq.set_frame(self.sq.n_frames - 1), "End", "Last frame (End)"
-        )
-        self.next_problem_action = self._act(
-            "&Next Problem",
-            lambda: self.goto_problem(False),
-            "N",
-            "Go to the next frame where a joint is missing, unsure or jumps (N)",
-            S.SP_MediaSeekForward,
-        )
-        self.prev_problem_action = self._act(
-            "&Previous Problem",
-            lambda: self.goto_problem(True),
-            "Shift+N",
-            "Go to the previous problem (Shift+N)",
-            S.SP_MediaSeekBackward,
-        )
-        self.colours_action = self._act(
-            "&Colours",
-            self.show_colours,
-            None,
-            "Check the suit's block colours against the video; pick them from the frame",
-        )
-        self.labels_action = self._act(
-            "&Labels",
-            self.show_labels,
-            None,
-            "Go to the start frame and check which block is which joint",
-        )
-        self.detect_action = self._act(
-            "&Detect Labels Again",
-            self.sq.redetect_labels,
-            None,
-            "Label the start frame's blocks by anatomy again",
-        )
-        self.start_here_action = self._act(
-            "Start &Here", self.start_here, None, "Label and track from the current frame"
-        )
-        self.track_action = self._act(
-            "&Track",
-            self.track,
-            "Ctrl+T",
-            "Track every block through the clip (Ctrl+T)",
-            S.SP_MediaPlay,
-        )
-        self.cancel_action = self._act(
-            "&Cancel",
-            self.cancel,
-            None,
-            "Stop the tracking; what is tracked so far is kept",
-            S.SP_BrowserStop,
-        )
-        self.review_action = self._act(
-            "&Review", self.review, None, "Step through the problems and check the 3D skeleton"
-        )
-        self.reconstruct_action = self._act(
-            "&Rebuild 3D",
-            self.rebuild_3d,
-            "Ctrl+R",
-            "Calibrate the camera and build the 3D skeleton again",
-        )
-        self.about_action = self._act("&About TBHA", self.about, None, "Version and credits")
-        self.log_action = self._act(
-            "Open &Log Folder",
-            self.show_log,
-            None,
-            "Open the folder with TBHA's log file (send it with a bug report)",
-        )
-
-    def _build_menus(self) -> None:
-        mb = self.menuBar()
-        m = mb.addMenu("&File")
-        m.addAction(self.open_action)
-        self.recent_menu = m.addMenu("Open &Recent")
-        self.recent_menu.aboutToShow.connect(self._fill_recent)
-        m.addSeparator()
-        m.addActions([self.save_action, self.save_as_action])
-        m.addSeparator()
-        m.addAction(self.export_action)
-        m.addSeparator()
-        m.addAction(self.quit_action)
-        m = mb.addMenu("&Edit")
-        m.addActions([self.undo_action, self.redo_action])
-        m = mb.addMenu("&View")
-        m.addActions(
-            [
-                self.fit_action,
-                self.actor_action,
-                self.zoom_in_action,
-                self.zoom_out_action,
-                self.names_action,
-            ]
-        )
-        m.addSeparator()
-        for dock in (self.timeline_dock, self.colour_dock, self.preview_dock, self.history_dock):
-            m.addAction(dock.toggleViewAction())
-        m.addSeparator()
-        m.addAction(self.reset_layout_action)
-        m = mb.addMenu("&Go")
-        m.addActions(
-            [
-                self.play_action,
-                self.next_action,
-                self.prev_action,
-                self.next10_action,
-                self.prev10_action,
-                self.first_action,
-                self.last_action,
-            ]
-        )
-        m.addSeparator()
-        m.addActions([self.next_problem_action, self.prev_problem_action])
-        m = mb.addMenu("&Track")
-        m.addActions([self.labels_action, self.detect_action, self.start_here_action])
-        m.addSeparator()
-        m.addActions([self.track_action, self.cancel_action, self.reconstruct_action])
-        m = mb.addMenu("&Help")
-        m.addActions([self.log_action, self.about_action])
-
-    def _build_toolbar(self) -> None:
-        tb = QToolBar("Steps", self)
-        tb.setObjectName("stepsToolbar")
-        tb.setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextBesideIcon)
-        tb.setMovable(True)
-        S = QStyle.StandardPixmap
-        steps = [
-            (self.open_action, "1 Open", S.SP_DialogOpenButton),
-            (self.colours_action, "2 Colours", S.SP_DesktopIcon),
-            (self.labels_action, "3 Labels", S.SP_FileDialogDetailedView),
-            (self.track_action, "4 Track", S.SP_MediaPlay),
-            (self.review_action, "5 Review", S.SP_MediaSeekForward),
-            (self.export_action, "6 Export", S.SP_DialogSaveButton),
-        ]
-        for i, (action, label, icon) in enumerate(steps):
-            if i:
-                arrow = QLabel("›")
-                arrow.setStyleSheet("color: palette(mid); font-size: 16px; padding: 0 2px")
-                tb.addWidget(arrow)
-            action.setIconText(label)
-            action.setIcon(self.style().standardIcon(icon))
-            tb.addAction(action)
-        tb.addSeparator()
-        tb.addAction(self.cancel_action)
-        tb.addSeparator()
-        tb.addAction(self.prev_problem_action)
-        tb.addAction(self.next_problem_action)
-        self.addToolBar(Qt.ToolBarArea.TopToolBarArea, tb)
-        self.steps_toolbar = tb
-
-    def _build_status(self) -> None:
-        sb = self.statusBar()
-        self.frame_label = QLabel()
-        self.frame_label.setMinimumWidth(160)
-        self.task_label = QLabel()
-        self.progress = QProgressBar()
-        self.progress.setMaximumWidth(240)
-        self.progress.setTextVisible(True)
-        self.cancel_button = QPushButton("Cancel")
-        self.cancel_button.setToolTip("Stop; what is done so far is kept")
-        self.cancel_button.clicked.connect(self.cancel)
-        for w in (self.task_label, self.progress, self.cancel_button):
-            w.hide()
-            sb.addPermanentWidget(w)
-        sb.addPermanentWidget(self.frame_label)
 
     # -- layout ----------------------------------------------------------------------------
     def _restore_layout(self) -> None:
