@@ -21,6 +21,7 @@ import numpy as np
 
 from tbha_core.ambiguity import resolve_limbs
 from tbha_core.bones import (
+    BONE_GROUP_NAMES,
     estimate_limb_lengths,
     joint_lengths,
     prior_groups,
@@ -37,13 +38,25 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True, slots=True)
 class RobustSettings:
-    """Settings of the robust method (see :class:`tbha_core.reconstruction.ReconstructOptions`)."""
+    """Settings of the robust method (see :class:`tbha_core.reconstruction.ReconstructOptions`).
+
+    prior_floor, arm_prior_floor: the shortest a bone read from the clip may be, as a
+    fraction of the prior. A bone's clip estimate is a high percentile of lower bounds
+    (:func:`tbha_core.bones.estimate_limb_lengths`), reached only when the bone lies across
+    the view. The legs, the trunk and the head stay near upright, seen from a camera a
+    little above or below them, so their bounds fall short of their lengths (a jumping
+    jack's shin reads 0.83-0.93 of its length) and the floor stays near the prior. Arms
+    swing and rise across the view, so their bounds reach their lengths (within 3 % on
+    rendered clips), and people's arms differ from the prior: a CMU actor's forearm is
+    0.76 of it, the boxer's upper arm 0.79. There the floor only guards against nonsense.
+    """
 
     refine: bool = True
     refine_focal: bool = False
     passes: int = 1
     length_percentile: float = 92.0
     prior_floor: float = 0.95
+    arm_prior_floor: float = 0.8
     dp_accel_ms2: tuple[float, float] = (30.0, 60.0)
     dp_sigma_limit: float = 0.02
     dp_posture: float = 2.0
@@ -139,7 +152,7 @@ def _reconstruct_once(
     groups = estimate_limb_lengths(
         rays, torso, observed, groups, percentile=settings.length_percentile
     )
-    groups = np.maximum(groups, settings.prior_floor * prior)
+    groups = np.maximum(groups, _floors(settings) * prior)
     k = span0 / span(groups)
     groups *= k
     rigid *= k
@@ -197,6 +210,15 @@ def _reconstruct_once(
             }
         )
     return RobustResult(pts, joint_lengths(groups), f, missed, ambiguous, rep)
+
+
+def _floors(settings: RobustSettings) -> np.ndarray:
+    """(N_BONE_GROUPS,) the smallest length of each bone group, as a fraction of the prior."""
+    out = np.full(len(BONE_GROUP_NAMES), settings.prior_floor)
+    for g, name in enumerate(BONE_GROUP_NAMES):
+        if name in ("upper arm", "forearm"):
+            out[g] = settings.arm_prior_floor
+    return out
 
 
 def xy_observed(xy: np.ndarray, observed: np.ndarray) -> np.ndarray:

@@ -1,0 +1,143 @@
+"""Issue 5's suite, 3D only, from cached tracks: where each case's 3D error comes from.
+
+    python benchmarks/suite3d.py [--cases a,b,...] [--methods robust,paper] [--split]
+
+The clips and cases are those of ``benchmarks/suite.py``. Each case is tracked once per
+method (robust and paper tracking) and the tracks are kept in ``$TBHA_TRACK_CACHE`` (default
+``/tmp/ha``), so the 3D can be re-run quickly. For each case and method it prints the 3D MPJPE
+after one similarity alignment over the clip, as the suite computes it (tracked 2D, calibrated
+camera). With ``--split`` it also prints, for the robust method, the MPJPE from the truth's 2D
+blocks (the rendered blocks' projections, hidden where less than half of a block is seen)
+with the renderer's true camera, and with the camera calibrated from those blocks: the error
+of the reconstruction alone, then with the calibration's, then with the tracker's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _clips import Clip, rendered  # noqa: E402
+from suite import CASES  # noqa: E402
+
+from tbha_core.calibration import calibrate, focal_prior  # noqa: E402
+from tbha_core.camera import Camera  # noqa: E402
+from tbha_core.metrics import mpjpe_mm  # noqa: E402
+from tbha_core.reconstruction import ReconstructOptions, reconstruct  # noqa: E402
+from tbha_core.render.body import estimate_height  # noqa: E402
+from tbha_core.suit import default_suit  # noqa: E402
+from tbha_core.tracking import TrackerOptions, first_frame, track  # noqa: E402
+from tbha_core.tracks import JointState, Tracks2D  # noqa: E402
+from tbha_core.video import open_video  # noqa: E402
+
+
+def track_cache() -> Path:
+    d = Path(os.environ.get("TBHA_TRACK_CACHE", "/tmp/ha"))
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def cached_tracks(name: str, path: Path, method: str) -> Tracks2D:
+    """The case's tracks by ``method``'s tracker, tracked once and cached (keyed by the clip)."""
+    npz = track_cache() / f"{path.stem}-{method}.tracks.npz"
+    if not npz.exists():
+        suit = CASES[name][1] or default_suit()
+        with open_video(path) as video:
+            labels = first_frame(video, suit)
+            t = track(video, suit, labels=labels, options=TrackerOptions(method=method))
+        np.savez(
+            npz,
+            frames=t.frames,
+            xy=t.xy,
+            confidence=t.confidence,
+            state=t.state,
+            image_size=np.array(t.image_size),
+            fps=np.array(t.fps),
+        )
+    with np.load(npz) as z:
+        w, h = (int(v) for v in z["image_size"])
+        return Tracks2D(
+            z["frames"],
+            z["xy"],
+            z["confidence"],
+            z["state"],
+            image_size=(w, h),
+            fps=float(z["fps"]),
+        )
+
+
+def truth_tracks(truth, frames: np.ndarray, size: tuple[int, int], fps: float) -> Tracks2D:  # type: ignore[no-untyped-def]
+    """Tracks from the truth's 2D blocks, missing where less than half a block is seen."""
+    xy = np.array(truth.blocks2d[frames], dtype=float)
+    seen = truth.visible[frames] > 0.5
+    xy[~seen] = np.nan
+    state = np.where(seen, JointState.TRACKED, JointState.MISSING).astype(np.uint8)
+    return Tracks2D(frames, xy, seen.astype(float), state, image_size=size, fps=fps)
+
+
+def solve(tracks: Tracks2D, camera: Camera | None, height: float, method: str) -> np.ndarray:
+    if camera is None:
+        camera = calibrate(tracks, height=height, prior=focal_prior(*tracks.image_size)).camera
+    pts = reconstruct(tracks, camera, height=height, options=ReconstructOptions(method=method))
+    return pts.xyz
+
+
+def run_case(name: str, methods: list[str], split: bool) -> dict[str, float]:
+    clip, suit = CASES[name]
+    suit = suit or default_suit()
+    clip = Clip(clip.name, clip.motion, clip.settings, clip.source + f" suit={suit.name}")
+    path, truth = rendered(clip, suit=suit)
+    height = estimate_height(truth.joints3d)
+    out: dict[str, float] = {}
+    cells = []
+    for method in methods:
+        tracks = cached_tracks(name, path, method)
+        want = truth.joints3d[tracks.frames]
+        if split and method == "robust":
+            tt = truth_tracks(truth, tracks.frames, tracks.image_size, tracks.fps)
+            for key, cam in (("truecam", truth.camera), ("calib", None)):
+                try:
+                    out[key] = mpjpe_mm(solve(tt, cam, height, method), want)
+                except Exception as exc:  # a failure is a result here
+                    out[key] = float("nan")
+                    print(f"  {name} {key}: {exc}")
+                cells.append(f"truth2d+{key} {out[key]:6.1f}")
+        t0 = time.perf_counter()
+        try:
+            out[method] = mpjpe_mm(solve(tracks, None, height, method), want)
+        except Exception as exc:
+            out[method] = float("nan")
+            print(f"  {name} {method}: {exc}")
+        cells.append(f"{method} {out[method]:6.1f} ({time.perf_counter() - t0:4.1f} s)")
+    print(f"{name:<20}" + "  ".join(cells), flush=True)
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--methods", default="robust,paper")
+    ap.add_argument("--split", action="store_true", help="also truth 2D, true and calibrated")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.ERROR)
+    methods = args.methods.split(",")
+    rows = [run_case(c, methods, args.split) for c in args.cases.split(",")]
+    keys = (["truecam", "calib"] if args.split and "robust" in methods else []) + methods
+    print(
+        "mean MPJPE: " + ", ".join(f"{k} {np.nanmean([r[k] for r in rows]):.1f} mm" for k in keys)
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,39 @@
+"""Bone lengths read from the clip: an actor whose arms are shorter than the prior's.
+
+Projected truth (tbha_core.groundtruth) of a procedural march whose arms are 0.8 of the
+anthropometric prior (the CMU actors' forearms are 0.76 of it), seen by the renderer's
+default frontal camera, calibrated with the default focal prior. MPJPE after one similarity.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tbha_core.calibration import calibrate, focal_prior
+from tbha_core.groundtruth import TrackSimulation, simulate_tracks
+from tbha_core.metrics import mpjpe_mm
+from tbha_core.reconstruction import reconstruct
+from tbha_core.render import procedural_motion, scale_proportions
+from tbha_core.render.body import estimate_height
+from tbha_core.render.scene import CameraSettings
+from tbha_core.skeleton import INDEX, PARENT
+
+
+def test_short_arms_are_read_from_the_clip_not_the_prior() -> None:
+    m = scale_proportions(procedural_motion("march", seed=1), limb_scale={"arm": 0.8})
+    height = estimate_height(m.positions)
+    centre = m.positions[:, 0].mean(axis=0)
+    centre[1] = 0.0
+    cam = CameraSettings.frontal(distance=3.5).build(1280, 720, centre)
+    tracks = simulate_tracks(m, cam, TrackSimulation(seed=0))
+    cal = calibrate(tracks, height=height, prior=focal_prior(1280, 720), method="prior")
+    pts = reconstruct(tracks, cal.camera, height=height)
+    p = m.positions
+    for name in ("r_elbow", "r_hand", "l_elbow", "l_hand"):
+        j = INDEX[name]
+        true = float(np.median(np.linalg.norm(p[:, j] - p[:, PARENT[j]], axis=-1)))
+        # measured 1.02 (upper arm) and 1.00 (forearm); with the legs' floor of 0.95 of the
+        # prior they were held at 1.19
+        assert abs(pts.bone_lengths[j] / true - 1.0) <= 0.08, name
+    # measured 43 mm (80 mm with the arms held near the prior)
+    assert mpjpe_mm(pts.xyz, p) <= 55.0
