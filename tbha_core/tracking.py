@@ -41,9 +41,7 @@ from tbha_core.blocks import Block, find_blocks, local_block
 from tbha_core.colour import (
     ColourModel,
     adapt,
-    chroma,
     linear_forms,
-    membership,
     membership_bgr,
     membership_windows,
     models_from_colours,
@@ -565,11 +563,12 @@ class _Tracker:
     def _step_paper(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         xy = np.full((N_JOINTS, 2), np.nan)
         conf = np.zeros(N_JOINTS)
-        c = chroma(image)
         for colour, joints in self.by_colour.items():
             model = self.nominal[colour]
+            # membership_bgr gives membership(model, chroma(image)) (to float rounding)
+            # without the per-pixel float64 chromaticity: the same plain method, twice as fast.
             blocks = find_blocks(
-                membership(model, c, self.white_level),
+                membership_bgr(image, model, None, self.white_level),
                 model.min_t,
                 min_pixels=self.min_px,
                 max_blocks=20,
