@@ -45,5 +45,37 @@ def rendered(clip: Clip, progress=None, suit=None) -> tuple[Path, object]:  # ty
     return video, load_truth(truth)
 
 
+def vp9_copy(video: Path) -> Path:
+    """The rendered clip re-encoded as VP9 (WebM), made once and cached beside it.
+
+    The renderer writes MPEG-4 Part 2, the one fast encoder OpenCV's wheels carry; it decodes
+    at about 1000 fps at 720p here, three times faster than the codecs home video arrives in
+    (H.264 from a phone, VP9 from the web: 250-450 fps at 720p on this machine). OpenCV's
+    wheels cannot write H.264, so VP9 stands for them: the same frames, a real-world decoder.
+    """
+    import cv2
+
+    out = video.with_suffix(".vp9.webm")
+    if out.exists():
+        return out
+    cap = cv2.VideoCapture(str(video))
+    size = (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+    tmp = out.with_name(out.stem + ".part.webm")
+    writer = cv2.VideoWriter(
+        str(tmp), cv2.CAP_FFMPEG, cv2.VideoWriter_fourcc(*"VP90"), cap.get(cv2.CAP_PROP_FPS), size
+    )
+    if not writer.isOpened():
+        raise RuntimeError("this OpenCV cannot write VP9")
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        writer.write(frame)
+    writer.release()
+    cap.release()
+    tmp.replace(out)
+    return out
+
+
 def bvh_data(name: str) -> Path:
     return ROOT / "tests" / "data" / "bvh" / name

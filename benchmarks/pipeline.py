@@ -4,7 +4,8 @@
 
 For each clip it prints, measured in the same run:
 - plain-decode fps of the clip (a bare cv2.VideoCapture loop) and tracking fps (ours and the
-  paper's plain method) and their ratio to plain decoding;
+  paper's plain method) and their ratio to plain decoding; the same for a VP9 copy of the clip
+  (the renderer's MPEG-4 Part 2 decodes three times faster than home video's codecs);
 - 2D error against the rendered block centres: median, 95th percentile, share over 5 px,
   identity swaps (events and their lengths);
 - 3D MPJPE in mm after one similarity alignment over the whole clip, ours and the paper's
@@ -24,7 +25,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from _clips import ROOT, Clip, bvh_data, rendered
+from _clips import ROOT, Clip, bvh_data, rendered, vp9_copy
 
 from tbha_core.bvh_write import build_bvh
 from tbha_core.calibration import calibrate, focal_prior
@@ -126,6 +127,14 @@ def bench(clip: Clip, use_cli: bool) -> list[str]:
     dec = float(np.median([d for d, _ in pairs]))
     fps_ours = float(np.median([f for _, f in pairs]))
     ratios = sorted(f / d for d, f in pairs)
+    # The same frames as a real-world codec delivers them (see _clips.vp9_copy).
+    vp9 = vp9_copy(path)
+    vp9_pairs = []
+    for _ in range(SPEED_RUNS):
+        dec_k = plain_decode_fps(vp9)
+        ours_vp9, fps_k = timed_track(vp9, "robust")
+        vp9_pairs.append((dec_k, fps_k))
+    vp9_ratios = sorted(f / d for d, f in vp9_pairs)
     paper, fps_paper = timed_track(path, "paper")
     vis = truth.visible[ours.frames] > 0.5
     e_ours = errors_2d(ours.xy, truth.blocks2d[ours.frames], vis)
@@ -141,6 +150,10 @@ def bench(clip: Clip, use_cli: bool) -> list[str]:
         f"speed   plain decode {dec:7.1f} fps | tracking ours {fps_ours:7.1f} fps "
         f"({np.median(ratios):.2f}x decode, median of {len(ratios)} paired runs; "
         f"{ratios[0]:.2f}-{ratios[-1]:.2f}) | paper {fps_paper:6.1f} fps ({fps_paper / dec:.2f}x)",
+        f"speed   VP9 copy: plain decode {np.median([d for d, _ in vp9_pairs]):7.1f} fps | "
+        f"tracking ours {np.median([f for _, f in vp9_pairs]):7.1f} fps "
+        f"({np.median(vp9_ratios):.2f}x decode; {vp9_ratios[0]:.2f}-{vp9_ratios[-1]:.2f}) | 2D "
+        + fmt2d("", errors_2d(ours_vp9.xy, truth.blocks2d[ours_vp9.frames], vis)),
         "2D      " + fmt2d("ours ", e_ours) + " | " + fmt2d("paper", e_paper),
         f"3D      MPJPE ours {mm_ours:6.1f} mm | paper reconstruction on our tracks "
         f"{mm_plain_on_ours:6.1f} mm | paper end to end {mm_paper:6.1f} mm",
