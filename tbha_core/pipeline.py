@@ -108,6 +108,9 @@ class RunResult:
             f"joints missing per frame: mean {missing.mean():.2f}, max {int(missing.max())}, "
             f"frames with any missing: {int((missing > 0).sum())}",
         ]
+        undone = t.meta.get("swaps_undone")
+        if isinstance(undone, list) and undone:
+            lines.append(f"identity swaps undone: {len(undone)} ({'; '.join(undone[:4])})")
         lines += self.calibration.report_lines()
         flags = self.points.flags
         lines.append(

@@ -59,6 +59,7 @@ from tbha_core.skeleton import (
     rest_pose,
 )
 from tbha_core.suit import SuitLike
+from tbha_core.swaps import repair_swaps, same_colour_pairs
 from tbha_core.tracks import JointState, Tracks2D
 
 log = logging.getLogger(__name__)
@@ -643,6 +644,7 @@ def track(
     options: TrackerOptions = TrackerOptions(),
     progress: Progress | None = None,
     cancel: CancelToken | None = None,
+    undo_swaps: bool = True,
 ) -> Tracks2D:
     """Track every block from ``start`` to ``stop`` (exclusive; default: the end).
 
@@ -650,7 +652,10 @@ def track(
     by the user); without them the start frame is detected and labelled by anatomy.
     ``corrections`` put joints where the user clicked, on any frame, and tracking continues
     from there. On cancel, :class:`Cancelled` is raised with the frames tracked so far in its
-    ``partial`` attribute (a :class:`Tracks2D`).
+    ``partial`` attribute (a :class:`Tracks2D`). With ``undo_swaps`` (ours only) identity
+    swaps between same-coloured blocks are found over the range and undone
+    (:mod:`tbha_core.swaps`; the runs undone are listed in ``meta["swaps_undone"]``); a caller
+    that tracks a clip in pieces turns it off and runs :func:`repair_swaps` over the whole.
     """
     n = video.n_frames
     stop = n if stop is None else min(stop, n)
@@ -661,9 +666,16 @@ def track(
     if labels is None:
         labels = first_frame(video, suit, start, options)
     tracker = _Tracker(suit, labels, options, (video.width, video.height))
-    return _run(
-        video, tracker, labels, start, stop, corrections or {}, None, options, progress, cancel
+    unfilled = replace(options, fill_gaps=0)
+    tracks = _run(
+        video, tracker, labels, start, stop, corrections or {}, None, unfilled, progress, cancel
     )
+    # Swaps are undone before gaps are filled: a gap must not be bridged into a swapped run.
+    if undo_swaps and options.method == "robust":
+        tracks, undone = repair_swaps(tracks, same_colour_pairs(tracker.colour_idx))
+        if undone:
+            tracks.meta["swaps_undone"] = [str(s) for s in undone]
+    return fill_gaps(tracks, options.fill_gaps) if options.fill_gaps > 0 else tracks
 
 
 _cv_lock = threading.Lock()
