@@ -28,6 +28,7 @@ from PySide6.QtCore import QObject, QRunnable, QThreadPool, Signal
 from tbha_core.errors import Cancelled, TbhaError
 from tbha_core.labelling import FirstFrame
 from tbha_core.progress import CancelToken, Progress
+from tbha_core.swaps import repair_swaps, suit_pairs
 from tbha_core.tracking import TrackerOptions, fill_gaps, track
 from tbha_core.tracks import Tracks2D
 
@@ -196,7 +197,8 @@ def track_in_chunks(
 
         try:
             part = track(video, suit, start=a, stop=b, labels=labels, corrections=corrections,
-                         options=per_chunk, progress=chunk_progress, cancel=cancel)
+                         options=per_chunk, progress=chunk_progress, cancel=cancel,
+                         undo_swaps=False)
         except Cancelled as exc:
             got = getattr(exc, "partial", None)
             if got is not None and got.n_frames > (0 if out is None else 1):
@@ -211,6 +213,8 @@ def track_in_chunks(
             break
         labels = first.with_labels(_seed(out, chunk))
         a = b - 1
+    if options.method == "robust":  # over the whole range: a swap may span chunks
+        out, _ = repair_swaps(out, suit_pairs(suit))
     if options.fill_gaps > 0:
         out = fill_gaps(out, options.fill_gaps)
     return out

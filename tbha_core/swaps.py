@@ -24,6 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tbha_core.skeleton import BONES, JOINTS, N_JOINTS
+from tbha_core.suit import SuitLike
 from tbha_core.tracks import JointState, Tracks2D
 
 log = logging.getLogger(__name__)
@@ -54,8 +55,16 @@ class Swap:
 
 
 def same_colour_pairs(joints_by_colour: Mapping[str, tuple[int, ...]]) -> list[tuple[int, int]]:
-    """The joint pairs that share a fabric colour (index pairs)."""
+    """The joint pairs that share a fabric colour (index pairs), from colour -> joint indices."""
     return [(idx[0], idx[1]) for idx in joints_by_colour.values() if len(idx) == 2]
+
+
+def suit_pairs(suit: SuitLike) -> list[tuple[int, int]]:
+    """The joint pairs of ``suit`` that share a fabric colour (index pairs, skeleton order)."""
+    by_colour: dict[str, list[int]] = {}
+    for j, name in enumerate(JOINTS):
+        by_colour.setdefault(suit.joints[name], []).append(j)
+    return same_colour_pairs({c: tuple(v) for c, v in by_colour.items()})
 
 
 def repair_swaps(tracks: Tracks2D, pairs: list[tuple[int, int]]) -> tuple[Tracks2D, list[Swap]]:

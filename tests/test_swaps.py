@@ -16,13 +16,10 @@ from tbha_core.render import procedural_motion
 from tbha_core.render.scene import CameraSettings
 from tbha_core.skeleton import INDEX
 from tbha_core.suit import default_suit
-from tbha_core.swaps import Swap, repair_swaps, same_colour_pairs
-from tbha_core.tracking import joints_by_colour
+from tbha_core.swaps import Swap, repair_swaps, suit_pairs
 from tbha_core.tracks import JointState, Tracks2D
 
-PAIRS = same_colour_pairs(
-    {c: tuple(INDEX[j] for j in js) for c, js in joints_by_colour(default_suit()).items()}
-)
+PAIRS = suit_pairs(default_suit())
 
 
 def _tracks(motion: str, seed: int = 0) -> Tracks2D:
