@@ -88,6 +88,28 @@ def _add_calibration_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _gap_arg(text: str) -> int:
+    """``--fill-gaps`` value: a whole number of frames, 0 or more."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of frames, got {text!r}") from None
+    if not 0 <= n <= 10_000:
+        raise argparse.ArgumentTypeError(f"expected 0 to 10000 frames, got {n}")
+    return n
+
+
+def _tolerance_arg(text: str) -> float:
+    """``--tolerance`` value: a positive factor on every colour model's spread."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a factor such as 1.2, got {text!r}") from None
+    if not (math.isfinite(x) and 0.25 <= x <= 4.0):  # the GUI slider's range
+        raise argparse.ArgumentTypeError(f"expected a factor from 0.25 to 4, got {text!r}")
+    return x
+
+
 def _smooth_arg(text: str) -> SmoothOptions | None:
     """``--smooth`` value: auto, off, or a cutoff in Hz."""
     from tbha_core.smoothing import SmoothOptions
@@ -175,6 +197,20 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--start", type=int, default=0, help="first frame (0-based)")
     run.add_argument("--end", type=int, help="stop before this frame")
     run.add_argument(
+        "--fill-gaps",
+        type=_gap_arg,
+        default=0,
+        metavar="N",
+        help="fill a block's gaps of up to N missing frames by interpolation (0: off, the "
+        "default); longer gaps stay missing",
+    )
+    run.add_argument(
+        "--tolerance",
+        type=_tolerance_arg,
+        default=1.0,
+        help="widen (>1) or narrow (<1) every colour's model, as the GUI's tolerance (1.0)",
+    )
+    run.add_argument(
         "--method",
         choices=("robust", "paper"),
         default="robust",
@@ -258,7 +294,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         calibration=args.calibration,
         start=args.start,
         end=args.end,
-        tracker=TrackerOptions(method=args.method),
+        tracker=TrackerOptions(
+            method=args.method, fill_gaps=args.fill_gaps, tolerance=args.tolerance
+        ),
         reconstruction=ReconstructOptions(method=args.method),
         units=args.units,
         rotation_order=args.rotation_order.upper() if args.rotation_order else None,
