@@ -523,22 +523,26 @@ class _Tracker:
     def update_models(self, image: np.ndarray, xy: np.ndarray) -> None:
         """Let each colour model follow the light, anchored to the first frame's model."""
         h, w = image.shape[:2]
+        cores: list[tuple[str, tuple[int, int, int, int]]] = []
         for colour, idx in self.colour_idx.items():
-            model = self.models[colour]
-            if model.dark:
+            if self.models[colour].dark:
                 continue
-            total = np.zeros(3)
             for j in idx:
                 if not np.isfinite(xy[j]).all():
                     continue
                 r = max(2, int(self.size[j] * 0.4))
                 x, y = int(round(xy[j][0])), int(round(xy[j][1]))
-                sub = image[max(0, y - r) : min(h, y + r + 1), max(0, x - r) : min(w, x + r + 1)]
-                if sub.size == 0:
-                    continue
-                core = membership_bgr(sub, model, self.gains, self.white_level) >= 0.8
-                if core.sum() >= 4:
-                    total += sub[core].sum(axis=0)
+                rect = (max(0, x - r), max(0, y - r), min(w, x + r + 1), min(h, y + r + 1))
+                if rect[0] < rect[2] and rect[1] < rect[3]:
+                    cores.append((colour, rect))
+        weights = membership_windows(image, [(rect, self._colour_forms(c)) for c, rect in cores])
+        totals = {colour: np.zeros(3) for colour in self.colour_idx}
+        for (colour, (x0, y0, x1, y1)), wgt in zip(cores, weights, strict=True):
+            core = wgt >= 0.8
+            if np.count_nonzero(core) >= 4:
+                totals[colour] += image[y0:y1, x0:x1][core].sum(axis=0)
+        for colour, total in totals.items():
+            model = self.models[colour]
             if total.any():
                 rgb = total[::-1] / self.gains  # B, G, R sums -> white-balanced R, G, B
                 self.models[colour] = adapt(model, rgb[:2] / rgb.sum(), self.anchors[colour])
