@@ -21,6 +21,7 @@ import numpy as np
 
 from tbha_core.ambiguity import resolve_limbs
 from tbha_core.bones import (
+    BONE_GROUP,
     BONE_GROUP_NAMES,
     estimate_limb_lengths,
     joint_lengths,
@@ -30,6 +31,7 @@ from tbha_core.bones import (
 from tbha_core.camera import Camera
 from tbha_core.progress import CancelToken, Progress, check, report
 from tbha_core.refine import RefineSettings, refine_clip
+from tbha_core.skeleton import N_JOINTS, PARENT
 from tbha_core.surface import block_offsets, joint_pixels
 from tbha_core.torso import TORSO_JOINTS, TorsoFit, TorsoSettings, fit_torso, torso_groups
 
@@ -48,7 +50,10 @@ class RobustSettings:
     jack's shin reads 0.83-0.93 of its length) and the floor stays near the prior. Arms
     swing and rise across the view, so their bounds reach their lengths (within 3 % on
     rendered clips), and people's arms differ from the prior: a CMU actor's forearm is
-    0.76 of it, the boxer's upper arm 0.79. There the floor only guards against nonsense.
+    0.76 of it, the boxer's upper arm 0.79. There the floor only guards against nonsense,
+    once the arm's bone is seen whole (both its blocks) in ``arm_min_samples`` frames, left
+    and right counted together; a few glimpses of a mostly hidden elbow (a boxer's guard)
+    read short, and then the bone keeps the legs' floor.
     """
 
     refine: bool = True
@@ -57,6 +62,7 @@ class RobustSettings:
     length_percentile: float = 92.0
     prior_floor: float = 0.95
     arm_prior_floor: float = 0.8
+    arm_min_samples: int = 60
     dp_accel_ms2: tuple[float, float] = (30.0, 60.0)
     dp_sigma_limit: float = 0.02
     dp_posture: float = 2.0
@@ -152,7 +158,7 @@ def _reconstruct_once(
     groups = estimate_limb_lengths(
         rays, torso, observed, groups, percentile=settings.length_percentile
     )
-    groups = np.maximum(groups, _floors(settings) * prior)
+    groups = np.maximum(groups, _floors(settings, observed) * prior)
     k = span0 / span(groups)
     groups *= k
     rigid *= k
@@ -212,11 +218,16 @@ def _reconstruct_once(
     return RobustResult(pts, joint_lengths(groups), f, missed, ambiguous, rep)
 
 
-def _floors(settings: RobustSettings) -> np.ndarray:
-    """(N_BONE_GROUPS,) the smallest length of each bone group, as a fraction of the prior."""
+def _floors(settings: RobustSettings, observed: np.ndarray) -> np.ndarray:
+    """(N_BONE_GROUPS,) the smallest length of each bone group, as a fraction of the prior;
+    ``observed`` (F, 16) bool, the joints' 2D points tracked."""
     out = np.full(len(BONE_GROUP_NAMES), settings.prior_floor)
+    seen_whole = np.zeros(len(BONE_GROUP_NAMES), dtype=np.int64)
+    for j in range(N_JOINTS):
+        if PARENT[j] >= 0:
+            seen_whole[BONE_GROUP[j]] += int(np.sum(observed[:, j] & observed[:, PARENT[j]]))
     for g, name in enumerate(BONE_GROUP_NAMES):
-        if name in ("upper arm", "forearm"):
+        if name in ("upper arm", "forearm") and seen_whole[g] >= settings.arm_min_samples:
             out[g] = settings.arm_prior_floor
     return out
 

@@ -37,3 +37,20 @@ def test_short_arms_are_read_from_the_clip_not_the_prior() -> None:
         assert abs(pts.bone_lengths[j] / true - 1.0) <= 0.08, name
     # measured 43 mm (80 mm with the arms held near the prior)
     assert mpjpe_mm(pts.xyz, p) <= 55.0
+
+
+def test_an_arm_seen_in_a_few_frames_only_keeps_the_legs_floor() -> None:
+    from tbha_core.bones import BONE_GROUP_NAMES
+    from tbha_core.robust import RobustSettings, _floors
+
+    s = RobustSettings()
+    arms = [g for g, n in enumerate(BONE_GROUP_NAMES) if n in ("upper arm", "forearm")]
+    others = [g for g in range(len(BONE_GROUP_NAMES)) if g not in arms]
+    observed = np.ones((150, 16), dtype=bool)
+    floors = _floors(s, observed)
+    assert np.allclose(floors[arms], s.arm_prior_floor)
+    assert np.allclose(floors[others], s.prior_floor)
+    # both elbows seen in 10 frames of 150 (a boxer's guard hides them): the upper arm and
+    # the forearm are seen whole 20 times, fewer than arm_min_samples
+    observed[10:, [INDEX["r_elbow"], INDEX["l_elbow"]]] = False
+    assert np.allclose(_floors(s, observed)[arms], s.prior_floor)
