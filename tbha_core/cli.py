@@ -21,8 +21,11 @@ import math
 import sys
 import time
 from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn, TextIO
+from typing import TYPE_CHECKING, Any, NoReturn, TextIO, TypeVar
+
+import numpy as np
 
 from tbha_core._version import __version__
 from tbha_core.errors import Cancelled, LogFile, TbhaError, log_folder
@@ -83,7 +86,6 @@ def _add_calibration_args(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--calibration",
         choices=("auto", "tsai", "prior"),
-        default="auto",
         help="auto: pose from the prior, Tsai reported (default); tsai: the paper's method",
     )
 
@@ -183,10 +185,18 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
 
     run = sub.add_parser("run", help="track a suit video and write BVH")
-    run.add_argument("video", type=Path)
+    run.add_argument(
+        "video", type=Path, nargs="?", help="the video (with --session: where it is now)"
+    )
     run.add_argument("-o", "--output", type=Path, required=True, help="BVH file to write")
+    run.add_argument(
+        "--session",
+        type=Path,
+        help="a session saved by tbha-gui (.tbha): its video, suit, frame range, start-frame "
+        "labels, corrections and settings; options given here override its settings",
+    )
     run.add_argument("--suit", type=Path, help="suit profile JSON (default: the default suit)")
-    run.add_argument("--height", type=float, default=1.75, help="actor's height in metres (1.75)")
+    run.add_argument("--height", type=float, help="actor's height in metres (1.75)")
     run.add_argument("--tracks", type=Path, help="also write the 2D tracks as CSV")
     run.add_argument("--points3d", type=Path, help="also write the 3D joints as CSV")
     run.add_argument(
@@ -194,12 +204,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="with --points3d: add a column 'confidence' (0-1) for each joint and frame",
     )
-    run.add_argument("--start", type=int, default=0, help="first frame (0-based)")
+    run.add_argument("--start", type=int, help="first frame (0-based; 0)")
     run.add_argument("--end", type=int, help="stop before this frame")
     run.add_argument(
         "--fill-gaps",
         type=_gap_arg,
-        default=0,
         metavar="N",
         help="fill a block's gaps of up to N missing frames by interpolation (0: off, the "
         "default); longer gaps stay missing",
@@ -207,7 +216,6 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--tolerance",
         type=_tolerance_arg,
-        default=1.0,
         help="widen (>1) or narrow (<1) every colour's model, as the GUI's tolerance (1.0)",
     )
     run.add_argument(
@@ -285,17 +293,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if args.confidence and args.points3d is None:
         raise InputError("--confidence goes with --points3d: give the POINTS.csv to write")
+    given = _SessionRun.load(args) if args.session is not None else _SessionRun.none(args)
+    s, tracker = given.settings, given.tracker
+
     settings = RunSettings(
         suit_path=args.suit,
-        height=args.height,
-        focal_mm=args.focal_mm,
-        sensor_mm=args.sensor_mm,
-        hfov_deg=args.hfov,
-        calibration=args.calibration,
-        start=args.start,
-        end=args.end,
+        height=_pick(args.height, s.height if s else 1.75),
+        focal_mm=_pick(args.focal_mm, s.focal_mm if s else None),
+        sensor_mm=_pick(args.sensor_mm, s.sensor_mm if s else None),
+        hfov_deg=_pick(args.hfov, s.hfov_deg if s else None),
+        calibration=_pick(args.calibration, s.calibration if s else "auto"),
+        start=_pick(args.start, given.start),
+        end=_pick(args.end, given.end),
         tracker=TrackerOptions(
-            method=args.method, fill_gaps=args.fill_gaps, tolerance=args.tolerance
+            method=args.method,
+            fill_gaps=_pick(args.fill_gaps, tracker.fill_gaps),
+            tolerance=_pick(args.tolerance, tracker.tolerance),
+            window=tracker.window,
+            max_lost_window=tracker.max_lost_window,
+            low_confidence=tracker.low_confidence,
         ),
         reconstruction=ReconstructOptions(method=args.method),
         units=args.units,
@@ -309,17 +325,79 @@ def _cmd_run(args: argparse.Namespace) -> int:
         points_confidence=args.confidence,
     )
     result = run(
-        args.video,
+        given.video,
         settings,
         bvh_path=args.output,
         tracks_path=args.tracks,
         points_path=args.points3d,
         progress=ProgressBar(),
+        suit=given.suit if args.suit is None else None,
+        labels=given.labels if _pick(args.start, given.start) == given.start else None,
+        corrections=given.corrections,
     )
     for line in result.summary():
         print(line)
     print(f"wrote {args.output}")
     return 0
+
+
+_T = TypeVar("_T")
+
+
+def _pick(value: _T | None, saved: _T) -> _T:
+    """An option given on the command line, else the session's (or the default)."""
+    return saved if value is None else value
+
+
+@dataclass(frozen=True)
+class _SessionRun:
+    """What ``tbha run --session`` takes from the session file (or nothing, without one)."""
+
+    video: Path
+    settings: Any  # SessionSettings | None
+    tracker: Any  # TrackerOptions
+    suit: Any  # Suit | None
+    start: int
+    end: int | None
+    labels: Any  # (16, 2) array | None
+    corrections: dict[int, dict[int, tuple[float, float]]]
+
+    @classmethod
+    def none(cls, args: argparse.Namespace) -> _SessionRun:
+        from tbha_core.errors import InputError
+        from tbha_core.tracking import TrackerOptions
+
+        if args.video is None:
+            raise InputError("give the video to track (tbha run VIDEO -o OUT.bvh) or --session")
+        return cls(args.video, None, TrackerOptions(), None, 0, None, None, {})
+
+    @classmethod
+    def load(cls, args: argparse.Namespace) -> _SessionRun:
+        from tbha_core.errors import InputError
+        from tbha_core.session import MissingVideoError, Session
+
+        try:
+            session, video = Session.load(args.session, video_path=args.video)
+        except MissingVideoError as exc:
+            raise InputError(
+                f"the session's video {exc.video_path} is missing; give where it is now: "
+                f"tbha run VIDEO --session {args.session} -o {args.output}"
+            ) from None
+        if video is None or session.video is None:
+            raise InputError(f"{args.session} has no video yet; open one in tbha-gui first")
+        path = Path(video.path)
+        video.close()
+        labels = session.labels
+        return cls(
+            path,
+            session.settings,
+            session.settings.tracker,
+            session.suit,
+            session.start,
+            session.end,
+            None if labels is None or not np.isfinite(labels).all(axis=1).any() else labels,
+            {f: dict(row) for f, row in session.saved_corrections().items()},
+        )
 
 
 def _cmd_export(args: argparse.Namespace) -> int:

@@ -23,7 +23,7 @@ from tbha_core.progress import CancelToken, Progress
 from tbha_core.reconstruction import ReconstructOptions, reconstruct
 from tbha_core.smoothing import SmoothOptions, smooth
 from tbha_core.suit import Suit, default_suit, load_suit
-from tbha_core.tracking import TrackerOptions, track
+from tbha_core.tracking import Corrections, TrackerOptions, first_frame, track
 from tbha_core.tracks import Tracks2D, write_tracks_csv
 from tbha_core.video import open_video
 
@@ -142,8 +142,15 @@ def run(
     points_path: str | Path | None = None,
     progress: Progress | None = None,
     cancel: CancelToken | None = None,
+    suit: Suit | None = None,
+    labels: np.ndarray | None = None,
+    corrections: Corrections | None = None,
 ) -> RunResult:
-    """Video -> tracks -> camera -> 3D points -> BVH; writes the outputs that are given."""
+    """Video -> tracks -> camera -> 3D points -> BVH; writes the outputs that are given.
+
+    ``suit`` is used instead of ``settings.suit_path``; ``labels`` (16, 2) are the start
+    frame's joints as a user labelled them (NaN: not visible) and ``corrections`` their fixes
+    on later frames (frame -> joint -> (x, y)), as a session of the GUI holds them."""
     from tbha_core.bvh_write import write_bvh
 
     for out in (bvh_path, tracks_path, points_path):
@@ -158,14 +165,21 @@ def run(
         character_map(character, str(settings.onto))
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    suit = load_suit(settings.suit_path) if settings.suit_path else default_suit()
+    if suit is None:
+        suit = load_suit(settings.suit_path) if settings.suit_path else default_suit()
     with open_video(video_path) as video:
         t = time.perf_counter()
+        first = None
+        if labels is not None:
+            first = first_frame(video, suit, settings.start, settings.tracker)
+            first = first.with_labels(labels)
         tracks = track(
             video,
             suit,
             start=settings.start,
             stop=settings.end,
+            labels=first,
+            corrections=corrections,
             options=settings.tracker,
             progress=progress,
             cancel=cancel,

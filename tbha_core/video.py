@@ -168,8 +168,8 @@ def _looks_like_text(path: Path) -> bool:
 def _check_path(path: Path) -> None:
     if path.suffix.lower() == ".tbha":
         raise VideoError(
-            f"{path} is a TBHA session, not a video: open it in tbha-gui, or give the "
-            "session's video file"
+            f"{path} is a TBHA session, not a video: run it with tbha run --session {path}, "
+            "or open it in tbha-gui"
         )
     if not path.exists():
         raise VideoError(f"video file not found: {path}; check the path and the file name")
