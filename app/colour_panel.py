@@ -177,6 +177,22 @@ class ColourPanel(QtWidgets.QWidget):
         tol.addWidget(self.tolerance_slider, 1)
         tol.addWidget(self.tolerance_label)
         lay.addLayout(tol)
+        gaps = QtWidgets.QHBoxLayout()
+        gaps.addWidget(QtWidgets.QLabel("Fill gaps up to"))
+        self.fill_gaps = QtWidgets.QSpinBox()
+        self.fill_gaps.setObjectName("fill_gaps")
+        self.fill_gaps.setRange(0, 300)
+        self.fill_gaps.setSuffix(" frames")
+        self.fill_gaps.setSpecialValueText("off")
+        self.fill_gaps.setToolTip(
+            "A block missing for at most this many frames between two sightings is filled in "
+            "(interpolated, shown violet on the timeline); longer gaps stay missing. "
+            "Applies at the next Track."
+        )
+        self.fill_gaps.setValue(int(adapter.settings.tracker.fill_gaps))
+        self.fill_gaps.valueChanged.connect(self._commit_fill_gaps)
+        gaps.addWidget(self.fill_gaps, 1)
+        lay.addLayout(gaps)
         self.message = QtWidgets.QLabel(wordWrap=True)
         lay.addWidget(self.message)
         self.joint_box = QtWidgets.QGroupBox("Joint colours")
@@ -379,6 +395,11 @@ class ColourPanel(QtWidgets.QWidget):
             self.select_colour(keep)
 
     def _on_settings(self) -> None:
+        gaps = int(self.adapter.settings.tracker.fill_gaps)
+        if self.fill_gaps.value() != gaps:
+            self.fill_gaps.blockSignals(True)
+            self.fill_gaps.setValue(gaps)
+            self.fill_gaps.blockSignals(False)
         if self.tolerance_slider.isSliderDown():
             return
         tol = float(self.adapter.settings.tracker.tolerance)
@@ -406,6 +427,11 @@ class ColourPanel(QtWidgets.QWidget):
         if tol != tracker.tolerance:
             self.adapter.set_settings(tracker=replace(tracker, tolerance=tol))
         self.toleranceChanged.emit(tol)
+
+    def _commit_fill_gaps(self, frames: int) -> None:
+        tracker: TrackerOptions = self.adapter.settings.tracker
+        if frames != tracker.fill_gaps:
+            self.adapter.set_settings(tracker=replace(tracker, fill_gaps=int(frames)))
 
     def _pick_toggled(self, name: str, on: bool) -> None:
         if on:

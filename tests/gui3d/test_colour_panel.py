@@ -186,6 +186,25 @@ def test_session_tolerance_shows_without_writing_back(qtbot, panel, adapter):
     assert adapter.settings_writes == []
 
 
+def test_fill_gaps_typed_reaches_the_tracker_settings(qtbot, panel, adapter):
+    from dataclasses import replace
+
+    spin = button(panel, QtWidgets.QSpinBox, "fill_gaps")
+    assert spin.value() == 0 and spin.text() == "off"  # off unless asked for
+    spin.setFocus()
+    spin.selectAll()
+    qtbot.keyClicks(spin, "8")
+    qtbot.keyClick(spin, QtCore.Qt.Key.Key_Return)
+    assert adapter.session.settings.tracker.fill_gaps == 8
+    assert spin.text() == "8 frames"
+    qtbot.keyClick(spin, QtCore.Qt.Key.Key_Up)
+    assert adapter.session.settings.tracker.fill_gaps == 9
+    # a session's own value shows, without a write back
+    writes = len(adapter.settings_writes)
+    adapter.session.set_settings(tracker=replace(adapter.settings.tracker, fill_gaps=3))
+    assert spin.value() == 3 and len(adapter.settings_writes) == writes
+
+
 def choose(qtbot, combo: QtWidgets.QComboBox, text: str) -> None:
     """Pick an item of a closed combo box by typing its name, as a keyboard user does."""
     combo.setFocus()
