@@ -15,8 +15,6 @@ earlier ``OUT.mp4`` as it was.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import os
 from pathlib import Path
 
 from tbha_core.errors import InputError
@@ -126,7 +124,7 @@ def settings_from_args(args: argparse.Namespace):  # type: ignore[no-untyped-def
 def run_render(args: argparse.Namespace, progress: Progress | None = None) -> list[str]:
     from tbha_core.atomic import check_writable
     from tbha_core.motion_io import load_motion
-    from tbha_core.render import render_clip, scale_proportions, truth_path_for
+    from tbha_core.render import render_clip, scale_proportions
     from tbha_core.suit import default_suit, load_suit
 
     out = Path(args.output)
@@ -139,15 +137,8 @@ def run_render(args: argparse.Namespace, progress: Progress | None = None) -> li
     if args.actor_height:
         motion = scale_proportions(motion, height=args.actor_height)
     suit = load_suit(args.suit) if args.suit else default_suit()
-    partial = out.with_name(f".{out.stem}.{os.getpid()}.partial{out.suffix}")
-    try:
-        truth = render_clip(motion, partial, settings, suit=suit, progress=progress)
-        os.replace(partial, out)
-        os.replace(truth_path_for(partial), truth_path_for(out))
-    finally:
-        for p in (partial, truth_path_for(partial)):
-            with contextlib.suppress(OSError):
-                p.unlink()
+    # render_clip writes under a temporary name and renames only a complete, readable clip.
+    truth = render_clip(motion, out, settings, suit=suit, progress=progress)
     return [
         f"rendered {truth.joints3d.shape[0]} frames of {motion.name} at {settings.width}x"
         f"{settings.height}, {truth.fps:g} fps",
