@@ -4,7 +4,8 @@
 
 The clips and cases are those of ``benchmarks/suite.py``. Each case is tracked once per
 method (robust and paper tracking) and the tracks are kept in ``$TBHA_TRACK_CACHE`` (default
-``/tmp/ha``), so the 3D can be re-run quickly. For each case and method it prints the 3D MPJPE
+``tracks/`` in the clips' cache; keyed by the tracker's source too), so the 3D can be re-run
+quickly. For each case and method it prints the 3D MPJPE
 after one similarity alignment over the clip, as the suite computes it (tracked 2D, calibrated
 camera). With ``--split`` it also prints, for the robust method, the MPJPE from the truth's 2D
 blocks (the rendered blocks' projections, hidden where less than half of a block is seen)
@@ -15,6 +16,7 @@ of the reconstruction alone, then with the calibration's, then with the tracker'
 from __future__ import annotations
 
 import argparse
+import hashlib
 import logging
 import os
 import sys
@@ -27,7 +29,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _clips import Clip, rendered  # noqa: E402
+from _clips import Clip, cache_dir, rendered  # noqa: E402
 from suite import CASES  # noqa: E402
 
 from tbha_core.calibration import calibrate, focal_prior  # noqa: E402
@@ -42,14 +44,27 @@ from tbha_core.video import open_video  # noqa: E402
 
 
 def track_cache() -> Path:
-    d = Path(os.environ.get("TBHA_TRACK_CACHE", "/tmp/ha"))
+    d = Path(os.environ.get("TBHA_TRACK_CACHE", cache_dir() / "tracks"))
     d.mkdir(parents=True, exist_ok=True)
     return d
 
 
+#: The tracker's modules: a change to any of them tracks the clips again.
+_TRACKER = ("tracking", "labelling", "anatomy", "blocks", "colour", "swaps", "video")
+
+
+def _tracker_key() -> str:
+    core = Path(__file__).resolve().parents[1] / "tbha_core"
+    h = hashlib.sha1()
+    for name in _TRACKER:
+        h.update((core / f"{name}.py").read_bytes())
+    return h.hexdigest()[:10]
+
+
 def cached_tracks(name: str, path: Path, method: str) -> Tracks2D:
-    """The case's tracks by ``method``'s tracker, tracked once and cached (keyed by the clip)."""
-    npz = track_cache() / f"{path.stem}-{method}.tracks.npz"
+    """The case's tracks by ``method``'s tracker, tracked once and cached (keyed by the clip
+    and the tracker's source)."""
+    npz = track_cache() / f"{path.stem}-{method}-{_tracker_key()}.tracks.npz"
     if not npz.exists():
         suit = CASES[name][1] or default_suit()
         with open_video(path) as video:
