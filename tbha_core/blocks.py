@@ -81,7 +81,9 @@ def _histogram_span(coords: np.ndarray, lo: int, hi: int) -> tuple[float, float]
 
 def _rectangle(region: np.ndarray, ox: int, oy: int) -> tuple[float, float, float, float]:
     """Paper's rectangle of a binary region (uint8) whose top-left is at (ox, oy)."""
-    boundary = cv2.subtract(region, cv2.erode(region, _KERNEL3))
+    # Outside the box is not region: a region reaching the box's edge has its boundary there.
+    inner = cv2.erode(region, _KERNEL3, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    boundary = cv2.subtract(region, inner)
     ys, xs = np.nonzero(boundary)
     if xs.size == 0:
         ys, xs = np.nonzero(region)
@@ -244,3 +246,47 @@ def local_block(
         aspect=1.0,
         merged=True,
     )
+
+
+def split_blocks(
+    weights: np.ndarray,
+    min_t: float,
+    side: float,
+    offset: tuple[int, int] = (0, 0),
+    min_pixels: int = 4,
+) -> list[Block]:
+    """The parts of a region larger than a block that an opening of about a quarter of a
+    block's ``side`` cuts apart: a block that touches a same-coloured thing behind it (a
+    poster's edge) through a thin bridge of blur. Each part's centre is the membership-weighted
+    centroid of its opened core grown by one pixel; parts are ``merged``."""
+    mask = (weights >= min_t).view(np.uint8)
+    d = max(3, int(round(side / 4.0)) | 1)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))
+    opened = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
+    h, w = weights.shape
+    ox, oy = offset
+    out: list[Block] = []
+    for k in range(1, n):
+        npx = int(stats[k, cv2.CC_STAT_AREA])
+        if npx < min_pixels:
+            continue
+        bx, by, bw, bh = (int(v) for v in stats[k, :4])
+        x0, y0 = max(0, bx - 1), max(0, by - 1)
+        x1, y1 = min(w, bx + bw + 1), min(h, by + bh + 1)
+        core = cv2.dilate((labels[y0:y1, x0:x1] == k).view(np.uint8), _KERNEL3)
+        m = cv2.moments(weights[y0:y1, x0:x1] * core)
+        if m["m00"] <= 0:
+            continue
+        out.append(
+            Block(
+                centre=(m["m10"] / m["m00"] + x0 + ox, m["m01"] / m["m00"] + y0 + oy),
+                rect=(float(x0 + ox), float(y0 + oy), float(x1 - 1 + ox), float(y1 - 1 + oy)),
+                area=float(m["m00"]),
+                n_pixels=npx,
+                fill=npx / float(bw * bh),
+                aspect=float(max(bw, bh) / max(min(bw, bh), 1)),
+                merged=True,
+            )
+        )
+    return out

@@ -105,6 +105,23 @@ def _suit_adjacency(white: np.ndarray, b: Block) -> float:
     return float(ring.sum() - inner.sum()) / n_ring
 
 
+def _suit_beside(white: np.ndarray, b: Block) -> float:
+    """The largest share of suit-white in the four bands beside a block (left, right, above,
+    below): a block at the end of a sleeve (a hand, a foot) borders the suit on one side only,
+    and its ring is mostly the room."""
+    h, w = white.shape
+    s = max(3, int(round(b.size * 0.6)))
+    x0, y0, x1, y1 = (int(round(v)) for v in b.rect)
+    cols, rows = slice(max(0, x0), min(w, x1 + 1)), slice(max(0, y0), min(h, y1 + 1))
+    bands = (
+        white[rows, max(0, x0 - s) : max(0, x0)],
+        white[rows, min(w, x1 + 1) : min(w, x1 + 1 + s)],
+        white[max(0, y0 - s) : max(0, y0), cols],
+        white[min(h, y1 + 1) : min(h, y1 + 1 + s), cols],
+    )
+    return max((float(band.mean()) for band in bands if band.size), default=0.0)
+
+
 def _score(b: Block, adjacency: float, typical: float | None) -> float:
     square = min(1.0, b.fill / 0.5) * (1.0 if b.aspect < 2.5 else 0.3)
     size = 1.0 if typical is None else float(np.exp(-0.5 * (np.log(b.size / typical) / 0.5) ** 2))
@@ -294,7 +311,7 @@ def _detect(
         scored[name] = [
             (b, _score(b, st, typical))
             for b, adj, st in both
-            if adj >= 0.15 and _block_sized(b, typical)
+            if (adj >= 0.15 or _suit_beside(white, b) >= 0.5) and _block_sized(b, typical)
         ]
         candidates[name] = tuple(b for b, _, _ in both)
         joints = joints_by_colour[name]

@@ -33,7 +33,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from threadpoolctl import threadpool_limits
 
-from tbha_core.blocks import Block, find_blocks, local_block
+from tbha_core.blocks import Block, find_blocks, local_block, split_blocks
 from tbha_core.colour import (
     ColourModel,
     adapt,
@@ -70,6 +70,8 @@ _PRIOR_TORSO = float(np.linalg.norm(rest_pose(1.0)[_NECK] - rest_pose(1.0)[_HIP]
 _STALE = 5
 #: A candidate more than this many times a block's side is not one block.
 _OVERSIZE = 2.2
+#: A candidate more than this many times a block's side is cut apart where it can be.
+_SPLIT = 1.4
 #: A lost block is taken back only at about its own size (area ratio to the last size): a
 #: sliver or a patch of skin of a similar colour is not it (a face for the orange hand).
 _REACQUIRE_AREA = (0.3, 3.0)
@@ -382,16 +384,40 @@ class _Tracker:
                 boundary=False,
             ):
                 if blk.size <= _OVERSIZE * smallest:
-                    if not self._is_static(colour, blk):
+                    # Twice a block's area or more: perhaps a block touching something of its
+                    # colour through a bridge of blur; if an opening cuts block-sized parts
+                    # from it, they are the candidates.
+                    parts = (
+                        self._parts(colour, weights, (x0, y0), blk, smallest)
+                        if blk.size > _SPLIT * max(float(self.size[j]) for j in idx)
+                        else []
+                    )
+                    if parts:
+                        out.extend(parts)
+                    elif not self._is_static(colour, blk):
                         out.append(blk)
                     continue
                 # Far bigger than a block: the block in front of something of its colour (a
-                # poster, a cushion). Each joint expected inside it gets the block-sized part
-                # around its prediction, with low confidence; the whole region is no block.
+                # poster, a cushion). The block-sized parts that an opening cuts from it are
+                # candidates; each joint expected inside it with none of them near gets the
+                # block-sized part around its prediction, with low confidence; the whole
+                # region is no block.
                 bx0, by0, bx1, by1 = blk.rect
-                for j in idx:
+                inside = [
+                    j
+                    for j in idx
+                    if bx0 <= pred[j, 0] <= bx1
+                    and by0 <= pred[j, 1] <= by1
+                    and self.lost[j] <= _STALE
+                ]
+                parts = self._parts(colour, weights, (x0, y0), blk, smallest) if inside else []
+                out.extend(parts)
+                for j in inside:
                     px, py = pred[j]
-                    if bx0 <= px <= bx1 and by0 <= py <= by1 and self.lost[j] <= _STALE:
+                    if not any(
+                        math.hypot(b.centre[0] - px, b.centre[1] - py) <= self.size[j]
+                        for b in parts
+                    ):
                         part = local_block(
                             self._without_static(colour, weights, (x0, y0)),
                             model.min_t,
@@ -402,6 +428,27 @@ class _Tracker:
                         if part is not None and part.area >= 0.4 * self.size[j] ** 2:
                             out.append(part)
         return out
+
+    def _parts(
+        self,
+        colour: str,
+        weights: np.ndarray,
+        offset: tuple[int, int],
+        region: Block,
+        smallest: float,
+    ) -> list[Block]:
+        """The block-sized parts of an oversized region, cut apart by an opening; none if the
+        opening cut nothing away (one part holding nearly all of it: one big block)."""
+        ox, oy = offset
+        x0, y0, x1, y1 = (int(v) for v in region.rect)
+        sub = self._without_static(colour, weights, offset)[
+            y0 - oy : y1 - oy + 1, x0 - ox : x1 - ox + 1
+        ]
+        model = self.models[colour]
+        parts = split_blocks(sub, model.min_t, smallest, (x0, y0), self.min_px)
+        if len(parts) == 1 and parts[0].area >= 0.85 * region.area:
+            return []
+        return [b for b in parts if 0.4 * smallest**2 <= b.area and b.size <= _OVERSIZE * smallest]
 
     def _is_static(self, colour: str, blk: Block) -> bool:
         """Whether a candidate is one of the start frame's unclaimed things, unmoved."""
