@@ -75,6 +75,8 @@ _STALE = 5
 _OVERSIZE = 2.2
 #: A candidate more than this many times a block's side is cut apart where it can be.
 _SPLIT = 1.4
+#: A search window over this many block areas is searched on every second pixel first.
+_COARSE_AREA = 64
 #: A lost block is taken back only at about its own size (area ratio to the last size): a
 #: sliver or a patch of skin of a similar colour is not it (a face for the orange hand).
 _REACQUIRE_AREA = (0.3, 3.0)
@@ -247,6 +249,7 @@ class _Tracker:
     ) -> dict[str, list[Block]]:
         """Candidate blocks of each colour in its rectangles. The fabric colours' memberships
         are computed in one batch (tbha_core.colour.membership_windows)."""
+        rects = {c: self._coarse_first(image, c, rs) for c, rs in rects.items()}
         jobs = [
             (rect, self._colour_forms(colour))
             for colour, rs in rects.items()
@@ -265,6 +268,55 @@ class _Tracker:
             ]
             out[colour] = self._candidates(colour, self.colour_idx[colour], rs, weights, pred)
         return out
+
+    def _coarse_first(
+        self, image: np.ndarray, colour: str, rects: list[tuple[int, int, int, int]]
+    ) -> list[tuple[int, int, int, int]]:
+        """``rects`` with each large one (a lost block's search, up to half the frame)
+        replaced by the parts of it where a search of the window shrunk ``k`` times finds
+        something of the colour, each grown by half a block and a
+        margin: about 1/k² of the pixels, and the same candidates at full resolution within
+        those parts."""
+        limit = _COARSE_AREA * self.block**2
+        if all((x1 - x0) * (y1 - y0) <= limit for x0, y0, x1, y1 in rects):
+            return rects
+        model = self.models[colour]
+        forms = None if model.dark else self._colour_forms(colour)
+        k = 3 if self.block >= 12 else 2  # a block stays 4 px or more across
+        grow = int(0.5 * float(np.max(self.size[list(self.colour_idx[colour])]))) + k + 2
+        out: list[tuple[int, int, int, int]] = []
+        for x0, y0, x1, y1 in rects:
+            w, h = (x1 - x0) // k, (y1 - y0) // k
+            if (x1 - x0) * (y1 - y0) <= limit or w < 2 or h < 2:
+                out.append((x0, y0, x1, y1))
+                continue
+            # An exact k-fold shrink (the last k-1 rows and columns of the window at most are
+            # left out of the search): averaging 2x2 for k = 2, bilinear (four of the nine
+            # pixels) for k = 3, OpenCV's fast paths (0.15-0.18 ms for 900x600 pixels;
+            # averaging 3x3 takes 1.3 ms).
+            crop = image[y0 : y0 + k * h, x0 : x0 + k * w]
+            how = cv2.INTER_AREA if k == 2 else cv2.INTER_LINEAR
+            small = cv2.resize(crop, (w, h), interpolation=how)
+            coarse = membership_bgr(small, model, self.gains, self.white_level, forms=forms)
+            found = find_blocks(
+                coarse,
+                model.min_t,
+                min_pixels=max(2, self.min_px // (k * k)),
+                max_blocks=24,
+                shape=False,
+                boundary=False,
+            )
+            for b in found:
+                bx0, by0, bx1, by1 = b.rect
+                out.append(
+                    (
+                        max(x0, x0 + k * int(bx0) - grow),
+                        max(y0, y0 + k * int(by0) - grow),
+                        min(x1, x0 + k * (int(bx1) + 1) + grow),
+                        min(y1, y0 + k * (int(by1) + 1) + grow),
+                    )
+                )
+        return _merge_rects(out)
 
     def _near_windows(self, pred: np.ndarray) -> list[tuple[int, int, int, int] | None]:
         """The first stage's small window of each steadily tracked joint: the extent of its
