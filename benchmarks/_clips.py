@@ -49,9 +49,11 @@ def vp9_copy(video: Path) -> Path:
     """The rendered clip re-encoded as VP9 (WebM), made once and cached beside it.
 
     The renderer writes MPEG-4 Part 2, the one fast encoder OpenCV's wheels carry; it decodes
-    at about 1000 fps at 720p here, three times faster than the codecs home video arrives in
-    (H.264 from a phone, VP9 from the web: 250-450 fps at 720p on this machine). OpenCV's
-    wheels cannot write H.264, so VP9 stands for them: the same frames, a real-world decoder.
+    at about 830 Mpixel/s here (~900 fps at 720p), faster per pixel than the codecs home video
+    arrives in: the real clips of tests/data/video decode at 580 Mpixel/s (H.264, 1080x1920 at
+    279 fps) and 350 Mpixel/s (VP9, 1768x994 at 198 fps), and the issue quotes 720p H.264 at
+    ~350 fps. OpenCV's wheels cannot write H.264, so VP9 stands for the slower real-world
+    decoders: the same frames, ~400 fps at 720p.
     """
     import cv2
 

@@ -5,7 +5,7 @@
 For each clip it prints, measured in the same run:
 - plain-decode fps of the clip (a bare cv2.VideoCapture loop) and tracking fps (ours and the
   paper's plain method) and their ratio to plain decoding; the same for a VP9 copy of the clip
-  (the renderer's MPEG-4 Part 2 decodes three times faster than home video's codecs);
+  (the renderer's MPEG-4 Part 2 decodes faster per pixel than home video's codecs);
 - 2D error against the rendered block centres: median, 95th percentile, share over 5 px,
   identity swaps (events and their lengths);
 - 3D MPJPE in mm after one similarity alignment over the whole clip, ours and the paper's
