@@ -1,0 +1,651 @@
+"""The tracker's per-frame state (method.md §3): one instance follows every block of a clip.
+
+:class:`Tracker` holds each joint's position, velocity, block size and colour model and, for a
+new frame, finds each block near its prediction: first in a small window just around its last
+region, then, for a colour not found whole there, in the full window where candidates are
+given out by an assignment; a lost block is searched within reach of its tracked ancestor,
+shrunk first when that window is large. :mod:`tbha_core.tracking` runs it over a clip.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from tbha_core.blocks import Block, find_blocks, local_block, split_blocks
+from tbha_core.colour import (
+    ColourModel,
+    adapt,
+    linear_forms,
+    membership_bgr,
+    membership_windows,
+    models_from_colours,
+)
+from tbha_core.labelling import FirstFrame
+from tbha_core.skeleton import (
+    BONES,
+    INDEX,
+    JOINTS,
+    N_JOINTS,
+    PARENT,
+    prior_bone_lengths,
+    rest_pose,
+)
+from tbha_core.suit import SuitLike
+
+if TYPE_CHECKING:
+    from tbha_core.tracking import TrackerOptions
+
+_CHILD = np.array([c for _, c in BONES])
+_PRIOR = prior_bone_lengths(1.0)
+_NECK, _HIP = INDEX["neck"], INDEX["hip"]
+_TORSO_BLOCKS = (INDEX["chest"], INDEX["hip"], INDEX["neck"])
+_PRIOR_TORSO = float(np.linalg.norm(rest_pose(1.0)[_NECK] - rest_pose(1.0)[_HIP]))
+#: After this many frames lost, a block is looked for within reach of its tracked ancestor.
+_STALE = 5
+#: A candidate more than this many times a block's side is not one block.
+_OVERSIZE = 2.2
+#: A candidate more than this many times a block's side is cut apart where it can be.
+_SPLIT = 1.4
+#: A search window over this many block areas is searched on every second pixel first.
+_COARSE_AREA = 64
+#: A lost block is taken back only at about its own size (area ratio to the last size): a
+#: sliver or a patch of skin of a similar colour is not it (a face for the orange hand).
+_REACQUIRE_AREA = (0.3, 3.0)
+#: Confidence of a block cut out of a larger same-coloured region.
+_MERGED_CONFIDENCE = 0.3
+_PARENT_OF_CHILD = np.array([p for p, _ in BONES])
+
+
+def joints_by_colour(suit: SuitLike) -> dict[str, tuple[str, ...]]:
+    """Colour name -> the joints wearing it, in skeleton order."""
+    out: dict[str, list[str]] = {}
+    for j in JOINTS:
+        out.setdefault(suit.joints[j], []).append(j)
+    return {k: tuple(v) for k, v in out.items()}
+
+
+def initial_models(suit: SuitLike, tolerance: float = 1.0) -> dict[str, ColourModel]:
+    models = models_from_colours(suit.colours)
+    return {k: (m.widened(tolerance) if tolerance != 1.0 else m) for k, m in models.items()}
+
+
+class Tracker:
+    """Per-frame state of the block tracker (internal; one instance per run)."""
+
+    def __init__(
+        self, suit: SuitLike, first: FirstFrame, options: TrackerOptions, size: tuple[int, int]
+    ):
+        self.options = options
+        self.by_colour = joints_by_colour(suit)
+        self.colour_idx = {c: tuple(INDEX[j] for j in js) for c, js in self.by_colour.items()}
+        self.width, self.height = size
+        self.models = dict(first.models)
+        self.anchors = dict(first.models)
+        self.nominal = initial_models(suit, options.tolerance)
+        self.gains = first.gains
+        self.white_level = first.white_level
+        self.block = max(first.block_size, 3.0)
+        self.pos = np.array(first.xy, dtype=float)
+        self.vel = np.zeros((N_JOINTS, 2))
+        self.size = np.where(np.isfinite(first.sizes), first.sizes, self.block)
+        # How far each block's last region reached left, up, right and down of its centre.
+        self.extent = np.full((N_JOINTS, 4), np.nan)
+        self.lost = np.where(np.all(np.isfinite(self.pos), axis=1), 0, 1000).astype(int)
+        self.bone_px = self._bone_px(self.pos, np.full(N_JOINTS, np.nan))
+        self.min_px = max(4, int(round(6 * (self.height / 720.0) ** 2)))
+        self._forms: dict[str, np.ndarray] = {}  # each colour's linear_forms, until it adapts
+        # The start frame's candidates that no joint took (none near a label, the user's own
+        # included): things of a suit colour in the room, the camera assumed still. A
+        # candidate where one of them was is that thing.
+        labelled = np.asarray(first.xy)[np.isfinite(first.xy).all(axis=1)]
+        self.static = {
+            colour: [
+                b
+                for b in first.candidates.get(colour, ())
+                if not len(labelled)
+                or np.min(np.hypot(*(labelled - np.asarray(b.centre)).T)) > 2.0 * self.block
+            ]
+            for colour in self.colour_idx
+        }
+
+    @staticmethod
+    def _bone_px(xy: np.ndarray, old: np.ndarray) -> np.ndarray:
+        """Longest recent 2D length of every bone (decaying), pixels; NaN until seen."""
+        d = np.hypot(*(xy[_CHILD] - xy[_PARENT_OF_CHILD]).T)
+        out = old.copy()
+        seen = np.isfinite(d)
+        prev = out[_CHILD]
+        upd = np.where(np.isfinite(prev), np.maximum(d, 0.9 * prev), d)
+        prev[seen] = upd[seen]
+        out[_CHILD] = prev
+        return out
+
+    def seed(self, xy: Mapping[int, tuple[float, float]]) -> None:
+        """Put joints where the user says they are (a correction)."""
+        for j, p in xy.items():
+            self.pos[j] = p
+            self.vel[j] = 0.0
+            self.lost[j] = 0
+
+    # -- one frame ---------------------------------------------------------------------
+    def step(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Track one frame; returns xy (16, 2) with NaN for missing and confidence (16,)."""
+        if self.options.method == "paper":
+            return self._step_paper(image)
+        xy = np.full((N_JOINTS, 2), np.nan)
+        conf = np.zeros(N_JOINTS)
+        pred = self.pos + self.vel
+        # Two stages. First a small window around each block's prediction; a colour whose
+        # blocks all sit well inside their small windows, one each and of their size, is done
+        # (the usual frame: 94 % of the colours, with a third of the pixels). Any other colour
+        # is searched again in the full windows, where the assignment and the distractor
+        # rules decide; both stages give the same centre for a block found whole.
+        near = self._near_windows(pred)
+        settled: dict[str, list[tuple[int, int, int, int]]] = {}
+        for colour, idx in self.colour_idx.items():
+            small = [w for w in (near[j] for j in idx) if w is not None]
+            if len(small) == len(idx):
+                settled[colour] = small
+        found = self._search(image, {c: _merge_rects(w) for c, w in settled.items()}, pred)
+        wide = []
+        for colour, idx in self.colour_idx.items():
+            blocks = found.get(colour)
+            own = None if blocks is None else self._settled(idx, settled[colour], blocks)
+            if own is None:
+                wide.append(colour)
+                continue
+            for j, blk in zip(idx, own, strict=True):
+                self._accept(j, blk, xy, conf)
+        if wide:
+            windows = self._windows(pred)
+            wins = {c: [windows[j] for j in self.colour_idx[c]] for c in wide}
+            rects = {c: _merge_rects([w for w in ws if w is not None]) for c, ws in wins.items()}
+            for colour, blocks in self._search(image, rects, pred).items():
+                if blocks:
+                    self._assign(self.colour_idx[colour], pred, wins[colour], blocks, xy, conf)
+        self._update(xy, pred)
+        return xy, conf
+
+    def _search(
+        self,
+        image: np.ndarray,
+        rects: Mapping[str, list[tuple[int, int, int, int]]],
+        pred: np.ndarray,
+    ) -> dict[str, list[Block]]:
+        """Candidate blocks of each colour in its rectangles. The fabric colours' memberships
+        are computed in one batch (tbha_core.colour.membership_windows)."""
+        rects = {c: self._coarse_first(image, c, rs) for c, rs in rects.items()}
+        jobs = [
+            (rect, self._colour_forms(colour))
+            for colour, rs in rects.items()
+            if not self.models[colour].dark
+            for rect in rs
+        ]
+        batch = iter(membership_windows(image, jobs) if jobs else ())
+        out = {}
+        for colour, rs in rects.items():
+            model = self.models[colour]
+            weights = [
+                membership_bgr(image[y0:y1, x0:x1], model, self.gains, self.white_level)
+                if model.dark
+                else next(batch)
+                for x0, y0, x1, y1 in rs
+            ]
+            out[colour] = self._candidates(colour, self.colour_idx[colour], rs, weights, pred)
+        return out
+
+    def _coarse_first(
+        self, image: np.ndarray, colour: str, rects: list[tuple[int, int, int, int]]
+    ) -> list[tuple[int, int, int, int]]:
+        """``rects`` with each large one (a lost block's search, up to half the frame)
+        replaced by the parts of it where a search of the window shrunk ``k`` times finds
+        something of the colour, each grown by half a block and a
+        margin: about 1/k² of the pixels, and the same candidates at full resolution within
+        those parts."""
+        limit = _COARSE_AREA * self.block**2
+        if all((x1 - x0) * (y1 - y0) <= limit for x0, y0, x1, y1 in rects):
+            return rects
+        model = self.models[colour]
+        forms = None if model.dark else self._colour_forms(colour)
+        k = 3 if self.block >= 12 else 2  # a block stays 4 px or more across
+        grow = int(0.5 * float(np.max(self.size[list(self.colour_idx[colour])]))) + k + 2
+        out: list[tuple[int, int, int, int]] = []
+        for x0, y0, x1, y1 in rects:
+            w, h = (x1 - x0) // k, (y1 - y0) // k
+            if (x1 - x0) * (y1 - y0) <= limit or w < 2 or h < 2:
+                out.append((x0, y0, x1, y1))
+                continue
+            # An exact k-fold shrink (the last k-1 rows and columns of the window at most are
+            # left out of the search): averaging 2x2 for k = 2, bilinear (four of the nine
+            # pixels) for k = 3, OpenCV's fast paths (0.15-0.18 ms for 900x600 pixels;
+            # averaging 3x3 takes 1.3 ms).
+            crop = image[y0 : y0 + k * h, x0 : x0 + k * w]
+            how = cv2.INTER_AREA if k == 2 else cv2.INTER_LINEAR
+            small = cv2.resize(crop, (w, h), interpolation=how)
+            coarse = membership_bgr(small, model, self.gains, self.white_level, forms=forms)
+            found = find_blocks(
+                coarse,
+                model.min_t,
+                min_pixels=max(2, self.min_px // (k * k)),
+                max_blocks=24,
+                shape=False,
+                boundary=False,
+            )
+            for b in found:
+                bx0, by0, bx1, by1 = b.rect
+                out.append(
+                    (
+                        max(x0, x0 + k * int(bx0) - grow),
+                        max(y0, y0 + k * int(by0) - grow),
+                        min(x1, x0 + k * (int(bx1) + 1) + grow),
+                        min(y1, y0 + k * (int(by1) + 1) + grow),
+                    )
+                )
+        return _merge_rects(out)
+
+    def _near_windows(self, pred: np.ndarray) -> list[tuple[int, int, int, int] | None]:
+        """The first stage's small window of each steadily tracked joint: the extent of its
+        block's last region around its centre, plus the prediction's likely error and a
+        margin for the blur band."""
+        speed = np.hypot(self.vel[:, 0], self.vel[:, 1])
+        margin = (0.75 * speed + np.maximum(4.0, 0.2 * self.size))[:, None]
+        ext = np.where(np.isfinite(self.extent), self.extent, (0.5 * self.size + 2.0)[:, None])
+        ext = ext + margin
+        ok = (self.lost == 0) & np.isfinite(pred).all(axis=1)
+        x0 = np.floor(pred[:, 0] - ext[:, 0])
+        y0 = np.floor(pred[:, 1] - ext[:, 1])
+        x1 = np.ceil(pred[:, 0] + ext[:, 2]) + 1
+        y1 = np.ceil(pred[:, 1] + ext[:, 3]) + 1
+        ok &= (x0 >= 0) & (y0 >= 0) & (x1 <= self.width) & (y1 <= self.height)
+        out: list[tuple[int, int, int, int] | None] = [None] * N_JOINTS
+        for j in np.flatnonzero(ok):
+            out[j] = (int(x0[j]), int(y0[j]), int(x1[j]), int(y1[j]))
+        return out
+
+    def _settled(
+        self, idx: tuple[int, ...], near: list[tuple[int, int, int, int]], blocks: list[Block]
+    ) -> list[Block] | None:
+        """Each of the colour's joints' block if the first stage found them all whole: exactly
+        one candidate per small window, clear of its border, of the block's size, and nothing
+        else of the colour there; otherwise None."""
+        if len(blocks) != len(idx):
+            return None
+        own = []
+        for j, (x0, y0, x1, y1) in zip(idx, near, strict=True):
+            inside = [b for b in blocks if x0 <= b.centre[0] < x1 and y0 <= b.centre[1] < y1]
+            if len(inside) != 1:
+                return None
+            b = inside[0]
+            bx0, by0, bx1, by1 = b.rect
+            if b.merged or not (bx0 > x0 and by0 > y0 and bx1 < x1 - 2 and by1 < y1 - 2):
+                return None
+            if not 0.6 <= b.size / self.size[j] <= 1.6:
+                return None
+            own.append(b)
+        return own
+
+    def _colour_forms(self, colour: str) -> np.ndarray:
+        forms = self._forms.get(colour)
+        if forms is None:
+            forms = self._forms[colour] = linear_forms(self.models[colour], self.gains)
+        return forms
+
+    def _windows(self, pred: np.ndarray) -> list[tuple[int, int, int, int] | None]:
+        """Search window of every joint around its prediction, widening while it is lost."""
+        speed = np.hypot(self.vel[:, 0], self.vel[:, 1])
+        lost = np.minimum(self.lost, 50)
+        grow = lost * 2.0 + (lost > 0)
+        r = self.size * np.minimum(self.options.window + grow, self.options.max_lost_window)
+        r = np.minimum(r + 1.5 * speed, 0.5 * max(self.width, self.height))
+        x0 = np.maximum(0, pred[:, 0] - r)
+        x1 = np.minimum(self.width, pred[:, 0] + r + 1)
+        y0 = np.maximum(0, pred[:, 1] - r)
+        y1 = np.minimum(self.height, pred[:, 1] + r + 1)
+        ok = np.isfinite(pred).all(axis=1) & (x1 - x0 >= 2) & (y1 - y0 >= 2)
+        out: list[tuple[int, int, int, int] | None] = [None] * N_JOINTS
+        for j in np.flatnonzero(ok):
+            out[j] = (int(x0[j]), int(y0[j]), int(x1[j]), int(y1[j]))
+        # A block never seen, or lost for a while, is looked for within reach of the nearest
+        # ancestor that is being tracked, not around a stale prediction.
+        for j in np.flatnonzero((self.lost > _STALE) | ~np.isfinite(pred).all(axis=1)):
+            win = self._reach_window(int(j))
+            if win is not None:
+                out[j] = win
+        return out
+
+    def _torso_px(self) -> float:
+        """The image length of the torso (hip to neck), the scale of the body in pixels."""
+        d = float(np.hypot(*(self.pos[_NECK] - self.pos[_HIP])))
+        if np.isfinite(d) and d > 2 * self.block:
+            return d
+        return 12.0 * self.block
+
+    def _anchor(self, j: int) -> tuple[int, float]:
+        """Nearest tracked ancestor of ``j`` and the prior length of the chain to it (pixels)."""
+        scale = self._torso_px() / _PRIOR_TORSO
+        length = 0.0
+        a = j
+        while PARENT[a] >= 0:
+            length += _PRIOR[a] * scale
+            a = PARENT[a]
+            if self.lost[a] == 0 and np.isfinite(self.pos[a]).all():
+                return a, length
+        return -1, length
+
+    def _reach_window(self, j: int) -> tuple[int, int, int, int] | None:
+        a, length = self._anchor(j)
+        if a < 0:
+            return None
+        r = 1.3 * length + 2.0 * self.size[j]
+        cx, cy = self.pos[a]
+        x0, x1 = int(max(0, cx - r)), int(min(self.width, cx + r + 1))
+        y0, y1 = int(max(0, cy - r)), int(min(self.height, cy + r + 1))
+        return (x0, y0, x1, y1) if x1 - x0 >= 2 and y1 - y0 >= 2 else None
+
+    def _candidates(
+        self,
+        colour: str,
+        idx: tuple[int, ...],
+        rects: list[tuple[int, int, int, int]],
+        memberships: list[np.ndarray],
+        pred: np.ndarray,
+    ) -> list[Block]:
+        """The colour's candidate blocks in its search rectangles (with their memberships)."""
+        model = self.models[colour]
+        smallest = min(float(self.size[j]) for j in idx)
+        out: list[Block] = []
+        for (x0, y0, _, _), weights in zip(rects, memberships, strict=True):
+            for blk in find_blocks(
+                weights,
+                model.min_t,
+                offset=(x0, y0),
+                min_pixels=self.min_px,
+                shape=False,
+                boundary=False,
+            ):
+                if blk.size <= _OVERSIZE * smallest:
+                    # Twice a block's area or more: perhaps a block touching something of its
+                    # colour through a bridge of blur; if an opening cuts block-sized parts
+                    # from it, they are the candidates.
+                    parts = (
+                        self._parts(colour, weights, (x0, y0), blk, smallest)
+                        if blk.size > _SPLIT * max(float(self.size[j]) for j in idx)
+                        else []
+                    )
+                    if parts:
+                        out.extend(parts)
+                    elif not self._is_static(colour, blk):
+                        out.append(blk)
+                    continue
+                # Far bigger than a block: the block in front of something of its colour (a
+                # poster, a cushion). The block-sized parts that an opening cuts from it are
+                # candidates; each joint expected inside it with none of them near gets the
+                # block-sized part around its prediction, with low confidence; the whole
+                # region is no block.
+                bx0, by0, bx1, by1 = blk.rect
+                inside = [
+                    j
+                    for j in idx
+                    if bx0 <= pred[j, 0] <= bx1
+                    and by0 <= pred[j, 1] <= by1
+                    and self.lost[j] <= _STALE
+                ]
+                parts = self._parts(colour, weights, (x0, y0), blk, smallest) if inside else []
+                out.extend(parts)
+                for j in inside:
+                    px, py = pred[j]
+                    if not any(
+                        math.hypot(b.centre[0] - px, b.centre[1] - py) <= self.size[j]
+                        for b in parts
+                    ):
+                        part = local_block(
+                            self._without_static(colour, weights, (x0, y0)),
+                            model.min_t,
+                            (px, py),
+                            0.75 * self.size[j],
+                            (x0, y0),
+                        )
+                        if part is not None and part.area >= 0.4 * self.size[j] ** 2:
+                            out.append(part)
+        return out
+
+    def _parts(
+        self,
+        colour: str,
+        weights: np.ndarray,
+        offset: tuple[int, int],
+        region: Block,
+        smallest: float,
+    ) -> list[Block]:
+        """The block-sized parts of an oversized region, cut apart by an opening; none if the
+        opening cut nothing away (one part holding nearly all of it: one big block)."""
+        ox, oy = offset
+        x0, y0, x1, y1 = (int(v) for v in region.rect)
+        sub = self._without_static(colour, weights, offset)[
+            y0 - oy : y1 - oy + 1, x0 - ox : x1 - ox + 1
+        ]
+        model = self.models[colour]
+        parts = split_blocks(sub, model.min_t, smallest, (x0, y0), self.min_px)
+        if len(parts) == 1 and parts[0].area >= 0.85 * region.area:
+            return []
+        return [b for b in parts if 0.4 * smallest**2 <= b.area and b.size <= _OVERSIZE * smallest]
+
+    def _is_static(self, colour: str, blk: Block) -> bool:
+        """Whether a candidate is one of the start frame's unclaimed things, unmoved."""
+        for b in self.static[colour]:
+            tol = 0.3 * b.size
+            if abs(b.centre[0] - blk.centre[0]) <= tol and abs(b.centre[1] - blk.centre[1]) <= tol:
+                return abs(np.log(max(blk.area, 1.0) / max(b.area, 1.0))) < 0.4
+        return False
+
+    def _without_static(
+        self, colour: str, weights: np.ndarray, offset: tuple[int, int]
+    ) -> np.ndarray:
+        """``weights`` with the start frame's unclaimed things of the colour blanked out."""
+        ox, oy = offset
+        h, w = weights.shape
+        out = weights
+        for b in self.static[colour]:
+            x0, y0, x1, y1 = (int(round(v)) for v in b.rect)
+            x0, x1 = max(0, x0 - 2 - ox), min(w, x1 + 3 - ox)
+            y0, y1 = max(0, y0 - 2 - oy), min(h, y1 + 3 - oy)
+            if x0 < x1 and y0 < y1:
+                if out is weights:
+                    out = weights.copy()
+                out[y0:y1, x0:x1] = 0.0
+        return out
+
+    def _assign(
+        self,
+        idx: tuple[int, ...],
+        pred: np.ndarray,
+        windows: Sequence[tuple[int, int, int, int] | None],
+        blocks: list[Block],
+        xy: np.ndarray,
+        conf: np.ndarray,
+    ) -> None:
+        """Give the colour's joints the candidates that fit them best (an assignment)."""
+        big = 1e6
+        cost = np.full((len(idx), len(blocks)), big)
+        centres = [blk.centre for blk in blocks]
+        log_sizes = [math.log(max(blk.size, 1.0)) for blk in blocks]
+        for a, j in enumerate(idx):
+            win = windows[a]
+            if win is None:
+                continue
+            lost = int(self.lost[j])
+            size = float(self.size[j])
+            if lost <= _STALE and math.isfinite(pred[j, 0]) and math.isfinite(pred[j, 1]):
+                rx, ry = float(pred[j, 0]), float(pred[j, 1])
+            else:  # searched within reach of an ancestor: no prediction to prefer
+                rx, ry = 0.5 * (win[0] + win[2]), 0.5 * (win[1] + win[3])
+            log_size = math.log(size)
+            row = cost[a]
+            for b, (bx, by) in enumerate(centres):
+                if not (win[0] <= bx < win[2] and win[1] <= by < win[3]):
+                    continue
+                if lost and not (
+                    _REACQUIRE_AREA[0] <= blocks[b].area / size**2 <= _REACQUIRE_AREA[1]
+                    and self._plausible(j, blocks[b], xy)
+                ):
+                    continue
+                d = math.hypot(bx - rx, by - ry)
+                row[b] = d / size + 2.0 * abs(log_sizes[b] - log_size)
+        if len(idx) == 1 or len(blocks) == 1:
+            flat = int(np.argmin(cost))
+            pairs = [divmod(flat, len(blocks))]
+        else:
+            rows, cols = linear_sum_assignment(cost)
+            pairs = list(zip(rows.tolist(), cols.tolist(), strict=True))
+        for a, b in pairs:
+            if cost[a, b] < big:
+                self._accept(idx[a], blocks[b], xy, conf)
+
+    def _accept(self, j: int, blk: Block, xy: np.ndarray, conf: np.ndarray) -> None:
+        """Joint ``j`` is at block ``blk`` this frame."""
+        xy[j] = blk.centre
+        area_ratio = blk.area / max(self.size[j] ** 2, 1.0)
+        conf[j] = min(1.0, max(0.05, 1.25 * min(area_ratio, 1.0 / max(area_ratio, 1e-6))))
+        if blk.merged:
+            conf[j] = min(conf[j], _MERGED_CONFIDENCE)
+        elif area_ratio > 0.6:
+            self.size[j] = 0.9 * self.size[j] + 0.1 * blk.size
+            (cx, cy), (x0, y0, x1, y1) = blk.centre, blk.rect
+            self.extent[j] = (cx - x0, cy - y0, x1 - cx, y1 - cy)
+
+    def _plausible(self, j: int, blk: Block, xy: np.ndarray) -> bool:
+        """A block re-found after being lost must be within reach of its parent (or of the
+        nearest tracked ancestor, by the body's proportions)."""
+        p = PARENT[j]
+        if p < 0:
+            return True
+        anchor = xy[p] if np.all(np.isfinite(xy[p])) else self.pos[p]
+        if np.isfinite(self.bone_px[j]) and np.all(np.isfinite(anchor)) and self.lost[p] == 0:
+            reach = 1.5 * self.bone_px[j] + 2 * self.size[j]
+        else:
+            a, length = self._anchor(j)
+            if a < 0:
+                return True
+            anchor, reach = self.pos[a], 1.3 * length + 2 * self.size[j]
+        return bool(np.hypot(blk.centre[0] - anchor[0], blk.centre[1] - anchor[1]) <= reach)
+
+    def _update(self, xy: np.ndarray, pred: np.ndarray) -> None:
+        found = np.isfinite(xy).all(axis=1)
+        steady = found & (self.lost == 0) & np.isfinite(self.pos).all(axis=1)
+        v = xy - self.pos
+        self.vel[steady] = 0.6 * v[steady] + 0.4 * self.vel[steady]
+        self.vel[found & ~steady] = 0.0
+        self.pos[found] = xy[found]
+        self.lost[found] = 0
+        gone = ~found
+        self.lost[gone] += 1
+        self.vel[gone] *= 0.5
+        movable = gone & np.isfinite(pred).all(axis=1)
+        self.pos[movable] = pred[movable]
+        self.bone_px = self._bone_px(xy, self.bone_px)
+
+    def update_models(self, image: np.ndarray, xy: np.ndarray) -> None:
+        """Let each colour model follow the light, anchored to the first frame's model."""
+        h, w = image.shape[:2]
+        cores: list[tuple[str, tuple[int, int, int, int]]] = []
+        for colour, idx in self.colour_idx.items():
+            if self.models[colour].dark:
+                continue
+            for j in idx:
+                if not np.isfinite(xy[j]).all():
+                    continue
+                r = max(2, int(self.size[j] * 0.4))
+                x, y = int(round(xy[j][0])), int(round(xy[j][1]))
+                rect = (max(0, x - r), max(0, y - r), min(w, x + r + 1), min(h, y + r + 1))
+                if rect[0] < rect[2] and rect[1] < rect[3]:
+                    cores.append((colour, rect))
+        weights = membership_windows(image, [(rect, self._colour_forms(c)) for c, rect in cores])
+        totals = {colour: np.zeros(3) for colour in self.colour_idx}
+        for (colour, (x0, y0, x1, y1)), wgt in zip(cores, weights, strict=True):
+            core = wgt >= 0.8
+            if np.count_nonzero(core) >= 4:
+                totals[colour] += image[y0:y1, x0:x1][core].sum(axis=0)
+        for colour, total in totals.items():
+            model = self.models[colour]
+            if total.any():
+                rgb = total[::-1] / self.gains  # B, G, R sums -> white-balanced R, G, B
+                self.models[colour] = adapt(model, rgb[:2] / rgb.sum(), self.anchors[colour])
+                self._forms.pop(colour, None)
+        # The suit's white level (for the head's black) follows brightness flicker: the bright
+        # end of the suit around the torso blocks.
+        levels = []
+        for j in _TORSO_BLOCKS:
+            if np.isfinite(xy[j]).all():
+                r = int(self.size[j] * 2)
+                x, y = int(round(xy[j][0])), int(round(xy[j][1]))
+                sub = image[
+                    max(0, y - r) : min(h, y + r + 1) : 2, max(0, x - r) : min(w, x + r + 1) : 2
+                ]
+                if sub.size:
+                    grey = cv2.cvtColor(np.ascontiguousarray(sub), cv2.COLOR_BGR2GRAY).ravel()
+                    k = int(0.9 * (grey.size - 1))
+                    levels.append(float(np.partition(grey, k)[k]))
+        if levels:
+            self.white_level = 0.7 * self.white_level + 0.3 * float(np.median(levels))
+
+    # -- the paper's plain method ------------------------------------------------------
+    def _step_paper(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        xy = np.full((N_JOINTS, 2), np.nan)
+        conf = np.zeros(N_JOINTS)
+        for colour, joints in self.by_colour.items():
+            model = self.nominal[colour]
+            # membership_bgr gives membership(model, chroma(image)) (to float rounding)
+            # without the per-pixel float64 chromaticity: the same plain method, twice as fast.
+            blocks = find_blocks(
+                membership_bgr(image, model, None, self.white_level),
+                model.min_t,
+                min_pixels=self.min_px,
+                max_blocks=20,
+            )
+            taken: set[int] = set()
+            for name in joints:
+                j = INDEX[name]
+                ref = self.pos[j]
+                best, best_d = -1, np.inf
+                for b, blk in enumerate(blocks):
+                    if b in taken:
+                        continue
+                    d = (
+                        np.hypot(*(np.subtract(blk.rect_centre, ref)))
+                        if np.all(np.isfinite(ref))
+                        else -blk.area
+                    )
+                    if d < best_d:
+                        best, best_d = b, d
+                if best >= 0:
+                    taken.add(best)
+                    xy[j] = blocks[best].rect_centre
+                    conf[j] = 1.0
+        found = np.all(np.isfinite(xy), axis=1)
+        self.pos[found] = xy[found]
+        return xy, conf
+
+
+def _merge_rects(rects: list[tuple[int, int, int, int]]) -> list[tuple[int, int, int, int]]:
+    """Merge overlapping rectangles so no pixel is searched twice for one colour."""
+    out = [list(r) for r in rects]
+    merged = True
+    while merged and len(out) > 1:
+        merged = False
+        for i in range(len(out)):
+            for k in range(i + 1, len(out)):
+                a, b = out[i], out[k]
+                if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
+                    out[i] = [min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])]
+                    del out[k]
+                    merged = True
+                    break
+            if merged:
+                break
+    return [tuple(r) for r in out]  # type: ignore[misc]
