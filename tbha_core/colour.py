@@ -227,10 +227,9 @@ def membership_windows(
     """:func:`membership_bgr` of many windows of one image at once, each with its own model's
     :func:`linear_forms`: ``jobs`` holds ``((x0, y0, x1, y1), forms)``; fabric colours only.
 
-    The tracker searches about sixteen small windows a frame. Done one by one, the sixteen
-    element-wise steps of each window cost more in numpy's per-call overhead than in
-    arithmetic; here every window's pixels go into one buffer, each gets its own small
-    matrix product, and the element-wise steps run once over all of them.
+    The tracker searches about sixteen small windows a frame: here every window's pixels go
+    into one buffer, each run of windows sharing a model gets one small matrix product, and
+    the element-wise steps run once over all of them instead of once per window.
     """
     spans = [(x1 - x0) * (y1 - y0) for (x0, y0, x1, y1), _ in jobs]
     total = sum(spans)

@@ -6,13 +6,14 @@ to each other the tracker may carry on with them exchanged. Frame by frame the s
 to see; over the clip it is plain, because a joint's block must stay within reach of its
 neighbours in the skeleton: exchanged, a hand's block hangs a leg's length from the elbow.
 
-For each pair the clip is labelled with two states per frame, *as tracked* and *exchanged*,
-by dynamic programming (Viterbi): a frame's cost in a state is how far each of the two blocks
-would stand beyond the reach of its tracked neighbours (the bones' image lengths, each bone's
-longest plausible length learnt from the clip, foreshortening only ever shortens), and every
-change of state costs a fixed penalty, so only a run of frames that clearly fits better
-exchanged is exchanged. Frames a user corrected are anchors: they are never exchanged, and
-the states around them are read from them.
+Every frame is labelled, by dynamic programming over the clip (Viterbi), with which pairs are
+*exchanged* and which are *as tracked*, all pairs together (2**P states a frame: one pair's
+swap also moves its neighbours' bones). A frame's cost in a state is how far the blocks would
+stand beyond the reach of their neighbours (each bone's image length against 1.5 times its
+median over the clip: foreshortening only shortens a bone, and a median is not moved by a
+swap of fewer than half the frames), and every change of state costs a fixed penalty, so only
+a run of frames that clearly fits better exchanged is exchanged. Frames a user corrected are
+anchors: a corrected joint is never exchanged.
 """
 
 from __future__ import annotations
@@ -32,8 +33,7 @@ log = logging.getLogger(__name__)
 #: Cost of a change of state: a swap must fit clearly better over its frames to be undone.
 SWITCH_COST = 3.0
 #: A bone's longest plausible image length: this quantile of its tracked lengths over the
-#: clip, times the margin (foreshortening only shortens a bone, so the long end is its
-#: length; the quantile keeps a few swapped or wrong frames from setting it).
+#: clip, times the margin (the median: a swap of fewer than half the frames cannot move it).
 LENGTH_QUANTILE = 0.5
 LENGTH_MARGIN = 1.5
 _BIG = 1e9
