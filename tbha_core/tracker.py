@@ -205,9 +205,8 @@ class Tracker:
     ) -> list[tuple[int, int, int, int]]:
         """``rects`` with each large one (a lost block's search, up to half the frame)
         replaced by the parts of it where a search of the window shrunk ``k`` times finds
-        something of the colour, each grown by half a block and a
-        margin: about 1/k² of the pixels, and the same candidates at full resolution within
-        those parts."""
+        something of the colour, each grown by half a block and a margin: about 1/k² of the
+        pixels, and the same candidates at full resolution within those parts."""
         limit = _COARSE_AREA * self.block**2
         if all((x1 - x0) * (y1 - y0) <= limit for x0, y0, x1, y1 in rects):
             return rects
