@@ -294,7 +294,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.confidence and args.points3d is None:
         raise InputError("--confidence goes with --points3d: give the POINTS.csv to write")
     given = _SessionRun.load(args) if args.session is not None else _SessionRun.none(args)
-    s, tracker = given.settings, given.tracker
+    s = given.settings
+    tracker = s.tracker if s else TrackerOptions()
+    start = _pick(args.start, given.start)
 
     settings = RunSettings(
         suit_path=args.suit,
@@ -303,7 +305,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         sensor_mm=_pick(args.sensor_mm, s.sensor_mm if s else None),
         hfov_deg=_pick(args.hfov, s.hfov_deg if s else None),
         calibration=_pick(args.calibration, s.calibration if s else "auto"),
-        start=_pick(args.start, given.start),
+        start=start,
         end=_pick(args.end, given.end),
         tracker=TrackerOptions(
             method=args.method,
@@ -332,7 +334,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         points_path=args.points3d,
         progress=ProgressBar(),
         suit=given.suit if args.suit is None else None,
-        labels=given.labels if _pick(args.start, given.start) == given.start else None,
+        labels=given.labels if start == given.start else None,
         corrections=given.corrections,
     )
     for line in result.summary():
@@ -355,7 +357,6 @@ class _SessionRun:
 
     video: Path
     settings: Any  # SessionSettings | None
-    tracker: Any  # TrackerOptions
     suit: Any  # Suit | None
     start: int
     end: int | None
@@ -365,11 +366,10 @@ class _SessionRun:
     @classmethod
     def none(cls, args: argparse.Namespace) -> _SessionRun:
         from tbha_core.errors import InputError
-        from tbha_core.tracking import TrackerOptions
 
         if args.video is None:
             raise InputError("give the video to track (tbha run VIDEO -o OUT.bvh) or --session")
-        return cls(args.video, None, TrackerOptions(), None, 0, None, None, {})
+        return cls(args.video, None, None, 0, None, None, {})
 
     @classmethod
     def load(cls, args: argparse.Namespace) -> _SessionRun:
@@ -391,7 +391,6 @@ class _SessionRun:
         return cls(
             path,
             session.settings,
-            session.settings.tracker,
             session.suit,
             session.start,
             session.end,

@@ -19,13 +19,13 @@ anchors: a corrected joint is never exchanged.
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from tbha_core.skeleton import BONES, JOINTS, N_JOINTS
+from tbha_core.skeleton import BONES, INDEX, JOINTS, N_JOINTS
 from tbha_core.suit import SuitLike
+from tbha_core.tracker import joints_by_colour
 from tbha_core.tracks import JointState, Tracks2D
 
 log = logging.getLogger(__name__)
@@ -54,17 +54,9 @@ class Swap:
         return f"{JOINTS[self.a]}/{JOINTS[self.b]} frames {self.first}-{self.last}"
 
 
-def same_colour_pairs(joints_by_colour: Mapping[str, tuple[int, ...]]) -> list[tuple[int, int]]:
-    """The joint pairs that share a fabric colour (index pairs), from colour -> joint indices."""
-    return [(idx[0], idx[1]) for idx in joints_by_colour.values() if len(idx) == 2]
-
-
 def suit_pairs(suit: SuitLike) -> list[tuple[int, int]]:
     """The joint pairs of ``suit`` that share a fabric colour (index pairs, skeleton order)."""
-    by_colour: dict[str, list[int]] = {}
-    for j, name in enumerate(JOINTS):
-        by_colour.setdefault(suit.joints[name], []).append(j)
-    return same_colour_pairs({c: tuple(v) for c, v in by_colour.items()})
+    return [(INDEX[js[0]], INDEX[js[1]]) for js in joints_by_colour(suit).values() if len(js) == 2]
 
 
 def repair_swaps(tracks: Tracks2D, pairs: list[tuple[int, int]]) -> tuple[Tracks2D, list[Swap]]:

@@ -44,7 +44,7 @@ from tbha_core.labelling import FirstFrame, detect_first_frame
 from tbha_core.progress import CancelToken, Progress, report
 from tbha_core.skeleton import N_JOINTS
 from tbha_core.suit import SuitLike
-from tbha_core.swaps import repair_swaps, same_colour_pairs
+from tbha_core.swaps import repair_swaps, suit_pairs
 from tbha_core.tracker import Tracker, initial_models, joints_by_colour
 from tbha_core.tracks import JointState, Tracks2D
 
@@ -153,7 +153,7 @@ def track(
     )
     # Swaps are undone before gaps are filled: a gap must not be bridged into a swapped run.
     if undo_swaps and options.method == "robust":
-        tracks, undone = repair_swaps(tracks, same_colour_pairs(tracker.colour_idx))
+        tracks, undone = repair_swaps(tracks, suit_pairs(suit))
         if undone:
             tracks.meta["swaps_undone"] = [str(s) for s in undone]
     return fill_gaps(tracks, options.fill_gaps) if options.fill_gaps > 0 else tracks
