@@ -45,6 +45,10 @@ SURFACE_DEPTH: dict[str, float] = {
     "foot": 0.025,
 }
 
+#: The foot block sits this far (fraction of stature) up the shin from the ankle joint, just
+#: above the instep, where the shin leaves the foot (the suit's placement; the renderer's too).
+FOOT_BLOCK_RISE = 0.02
+
 #: Each limb joint's segment axis, averaged over the listed (from, to) pairs of its side.
 _AXES: dict[str, tuple[tuple[str, str], ...]] = {
     "shoulder": (("shoulder", "elbow"),),
@@ -116,6 +120,9 @@ def block_offsets(
             pointing = np.linalg.norm(n, axis=-1, keepdims=True) < 0.3  # limb points forward
             n = _unit(np.where(pointing, _perp(up, axis), n))
             depth = SURFACE_DEPTH["hip_joint" if part == "hip" else part]
+            if part == "foot":  # up the shin (axis: knee to foot) before the surface
+                n = n * depth - axis * FOOT_BLOCK_RISE
+                depth = 1.0
         if joints is None or name in joints:
             out[:, j] = depth * height * n
     return out

@@ -317,6 +317,28 @@ def test_surface_offsets_move_block_pixels_onto_the_joints(march: Motion) -> Non
     assert pts.meta["surface_passes"] == 1 and np.all(np.isfinite(pts.xyz))
 
 
+def test_surface_model_places_the_feet_blocks_where_the_suit_has_them(march: Motion) -> None:
+    """The foot block sits up the shin, above the instep: predicted from the true pose, the
+    blocks land within a centimetre of where the renderer sews them (they were 3.5 cm off
+    before the rise was modelled)."""
+    from tbha_core.render.body import BodyShape, blocks, primitives
+    from tbha_core.surface import FOOT_BLOCK_RISE, block_offsets
+
+    shape = BodyShape(height=1.75)
+    frames = range(0, march.positions.shape[0], 10)
+    pred = block_offsets(march.positions[list(frames)], 1.75, joints=None)
+    for i, f in enumerate(frames):
+        pose = march.positions[f]
+        sewn = blocks(pose, shape, primitives(pose, shape))
+        for name in ("r_foot", "l_foot"):
+            j = INDEX[name]
+            placed = sewn[j].centre - pose[j]
+            assert np.linalg.norm(pred[i, j] - placed) < 0.01, (f, name)
+            shin = pose[INDEX[name.replace("foot", "knee")]] - pose[j]
+            rise = float(pred[i, j] @ shin / np.linalg.norm(shin))
+            assert abs(rise - FOOT_BLOCK_RISE * 1.75) < 0.005
+
+
 # --- the refinement ------------------------------------------------------------------------
 
 

@@ -40,6 +40,7 @@ import numpy as np
 
 from tbha_core.render.geometry import Cone, Ellipsoid, Primitive, exit_point
 from tbha_core.skeleton import INDEX, JOINTS, N_JOINTS
+from tbha_core.surface import FOOT_BLOCK_RISE
 
 # Materials (indices into the palette built by the rasteriser).
 MAT_SUIT, MAT_SKIN, MAT_HAIR, MAT_EYE, MAT_LIP = 0, 1, 2, 3, 4
@@ -311,9 +312,6 @@ for _s in ("r", "l"):
             f"{_s}_foot": 1,
         }
     )
-#: The foot block sits this far (fraction of height) up the shin from the ankle joint, just
-#: above the instep, where the shin leaves the foot.
-FOOT_BLOCK_RISE = 0.02
 
 
 def hosts_of(joint: str) -> tuple[str, ...]:
