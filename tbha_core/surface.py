@@ -18,7 +18,10 @@ from 72 to 57 mm and leaves the wave at 35 mm, the march 34 -> 44 mm, jumping ja
 29 -> 34 mm: even on average, but it brings the walk within 60 mm
 (``ReconstructOptions.surface_correction``, on by default). The head's hair, corrected too
 (:data:`HEAD_UP`), takes the head's own error on rendered clips from 98 to 57 mm (CMU walk)
-and 57 to 20 mm (wave).
+and 57 to 20 mm (wave). The foot block sits up the shin (:data:`FOOT_BLOCK_RISE`) and the
+elbow's turns outward as the arm bends (:data:`ELBOW_TURN_DEG`): predicted from the true pose,
+the feet blocks then project 1.3 px from the rendered ones instead of 8 (walk), the elbows
+0.4-0.7 px instead of 3-11 (walk, boxing); the suite's 3D mean moved 67.7 -> 67.5 mm.
 """
 
 from __future__ import annotations
@@ -91,6 +94,31 @@ LIMB_BLOCKS: tuple[str, ...] = (
 )
 
 
+#: The elbow's block turns from the front of the arm to its outside (perpendicular to the bend
+#: plane) as the elbow bends, fully at this angle, so that the bent forearm does not bury it.
+ELBOW_TURN_DEG = 100.0
+
+
+def _elbow_turn(p: np.ndarray, side: str, axis: np.ndarray, front: np.ndarray) -> np.ndarray:
+    """(F, 3) the elbow block's direction: ``front`` turned toward the arm's outside by the
+    elbow's bend (see :data:`ELBOW_TURN_DEG`)."""
+    upper = _unit(p[:, INDEX[f"{side}_elbow"]] - p[:, INDEX[f"{side}_shoulder"]])
+    lower = _unit(p[:, INDEX[f"{side}_hand"]] - p[:, INDEX[f"{side}_elbow"]])
+    cross = np.cross(upper, lower)
+    bend = np.arctan2(np.linalg.norm(cross, axis=-1), np.sum(upper * lower, axis=-1))
+    outward = p[:, INDEX["l_shoulder"]] - p[:, INDEX["r_shoulder"]]
+    if side == "r":
+        outward = -outward
+    lateral = _perp(cross, axis)
+    flat = np.linalg.norm(lateral, axis=-1, keepdims=True) < 1e-6  # a straight arm: no plane
+    lateral = _unit(np.where(flat, _perp(outward, axis), lateral))
+    lateral *= np.where(np.sum(lateral * outward, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    w = np.minimum(1.0, bend / np.radians(ELBOW_TURN_DEG))[:, None]
+    turned = (1.0 - w) * front + w * lateral
+    ok = np.linalg.norm(turned, axis=-1, keepdims=True) > 1e-9
+    return _unit(np.where(ok, _perp(turned, axis), front))
+
+
 def block_offsets(
     points: np.ndarray, height: float, joints: tuple[str, ...] | None = LIMB_BLOCKS
 ) -> np.ndarray:
@@ -119,6 +147,8 @@ def block_offsets(
             n = _perp(front, axis)
             pointing = np.linalg.norm(n, axis=-1, keepdims=True) < 0.3  # limb points forward
             n = _unit(np.where(pointing, _perp(up, axis), n))
+            if part == "elbow":
+                n = _elbow_turn(p, side, axis, n)
             depth = SURFACE_DEPTH["hip_joint" if part == "hip" else part]
             if part == "foot":  # up the shin (axis: knee to foot) before the surface
                 n = n * depth - axis * FOOT_BLOCK_RISE

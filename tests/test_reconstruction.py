@@ -317,10 +317,13 @@ def test_surface_offsets_move_block_pixels_onto_the_joints(march: Motion) -> Non
     assert pts.meta["surface_passes"] == 1 and np.all(np.isfinite(pts.xyz))
 
 
-def test_surface_model_places_the_feet_blocks_where_the_suit_has_them(march: Motion) -> None:
-    """The foot block sits up the shin, above the instep: predicted from the true pose, the
-    blocks land within a centimetre of where the renderer sews them (they were 3.5 cm off
-    before the rise was modelled)."""
+def test_surface_model_places_feet_and_elbow_blocks_where_the_suit_has_them(
+    march: Motion,
+) -> None:
+    """The foot block sits up the shin, above the instep, and the elbow's turns to the arm's
+    outside as it bends: predicted from the true pose, the blocks land within a centimetre of
+    where the renderer sews them (the feet were 3.5 cm off before the rise was modelled, the
+    elbows up to 4 cm on a boxer's bent arms before the turn)."""
     from tbha_core.render.body import BodyShape, blocks, primitives
     from tbha_core.surface import FOOT_BLOCK_RISE, block_offsets
 
@@ -337,6 +340,9 @@ def test_surface_model_places_the_feet_blocks_where_the_suit_has_them(march: Mot
             shin = pose[INDEX[name.replace("foot", "knee")]] - pose[j]
             rise = float(pred[i, j] @ shin / np.linalg.norm(shin))
             assert abs(rise - FOOT_BLOCK_RISE * 1.75) < 0.005
+        for name in ("r_elbow", "l_elbow"):
+            j = INDEX[name]
+            assert np.linalg.norm(pred[i, j] - (sewn[j].centre - pose[j])) < 0.01, (f, name)
 
 
 # --- the refinement ------------------------------------------------------------------------

@@ -40,7 +40,7 @@ import numpy as np
 
 from tbha_core.render.geometry import Cone, Ellipsoid, Primitive, exit_point
 from tbha_core.skeleton import INDEX, JOINTS, N_JOINTS
-from tbha_core.surface import FOOT_BLOCK_RISE
+from tbha_core.surface import ELBOW_TURN_DEG, FOOT_BLOCK_RISE
 
 # Materials (indices into the palette built by the rasteriser).
 MAT_SUIT, MAT_SKIN, MAT_HAIR, MAT_EYE, MAT_LIP = 0, 1, 2, 3, 4
@@ -385,7 +385,7 @@ def blocks(p: np.ndarray, shape: BodyShape, prims: list[Primitive]) -> list[Bloc
                 lateral = _unit(_perp(cross, axis), _unit(_perp(outward, axis)))
                 if float(lateral @ outward) < 0:
                     lateral = -lateral
-                w = min(1.0, angle / np.radians(100.0))
+                w = min(1.0, angle / np.radians(ELBOW_TURN_DEG))
                 n = _unit((1.0 - w) * n0 + w * lateral, n0)
             else:  # knee: the kneecap
                 upper = _unit(J[name] - J[f"{side}_hip"])
