@@ -58,6 +58,10 @@ class ReconstructOptions:
                      (:mod:`tbha_core.surface`; the trunk's blocks are modelled in the torso
                      fit). Twice the time; on rendered clips a CMU walk 72 -> 57 mm, a march
                      34 -> 44 mm.
+    torso_refit:     robust only, with ``surface_correction``: fit the torso again where the
+                     first pass's limbs carried the shoulder and hip-joint blocks far off the
+                     rigid torso (:func:`tbha_core.robust.refit_torso`; squats, kicks, arms
+                     held forward).
     refine_settings, torso_settings: the robust method's finer settings.
     """
 
@@ -67,6 +71,7 @@ class ReconstructOptions:
     level: bool = True
     max_gap_frames: int = 15
     surface_correction: bool = True
+    torso_refit: bool = True
     refine_settings: RefineSettings = field(default_factory=RefineSettings)
     torso_settings: TorsoSettings = field(default_factory=TorsoSettings)
 
@@ -191,6 +196,7 @@ def reconstruct(
             refine_settings=options.refine_settings,
             torso_settings=options.torso_settings,
             surface_passes=1 if options.surface_correction else 0,
+            torso_refit=options.torso_refit,
         )
         rob = reconstruct_robust(
             xy, weight, camera, height, tracks.fps, settings, progress=progress, cancel=cancel

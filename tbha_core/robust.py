@@ -2,8 +2,8 @@
 
 1. The torso's model and its pose in every frame (:mod:`tbha_core.torso`), the mirror
    ambiguity of its nearly flat blocks resolved over the clip
-   (:mod:`tbha_core.torso_ambiguity`); fitted once, since the surface passes move only the
-   limbs' and the head's image points.
+   (:mod:`tbha_core.torso_ambiguity`); fitted again after the first pass where the limbs
+   carried the shoulder and hip-joint blocks far off the rigid model (:func:`refit_torso`).
 2. The actor's bone lengths from the clip (:mod:`tbha_core.bones`), scaled to the user's
    height.
 3. Limbs by ray–sphere with both roots kept, the ambiguity resolved over the clip by dynamic
@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 
@@ -31,7 +32,7 @@ from tbha_core.bones import (
 from tbha_core.camera import Camera
 from tbha_core.progress import CancelToken, Progress, check, report
 from tbha_core.refine import RefineSettings, refine_clip
-from tbha_core.skeleton import N_JOINTS, PARENT
+from tbha_core.skeleton import INDEX, N_JOINTS, PARENT
 from tbha_core.surface import block_offsets, joint_pixels
 from tbha_core.torso import TORSO_JOINTS, TorsoFit, TorsoSettings, fit_torso, torso_groups
 
@@ -54,6 +55,10 @@ class RobustSettings:
     once the arm's bone is seen whole (both its blocks) in ``arm_min_samples`` frames, left
     and right counted together; a few glimpses of a mostly hidden elbow (a boxer's guard)
     read short, and then the bone keeps the legs' floor.
+
+    torso_refit, ride_agree_m, ride_far_m, ride_share: after the first pass (with
+    ``surface_passes``), fit the torso again with the shoulder and hip-joint blocks placed
+    on the first pass's limbs (:func:`refit_torso`).
     """
 
     refine: bool = True
@@ -70,6 +75,11 @@ class RobustSettings:
     dp_length_scale: float = 0.98
     surface_passes: int = 0
     refine_first_pass: bool = False
+    torso_refit: bool = True
+    ride_agree_m: float = 0.03
+    ride_far_m: float = 0.04
+    ride_share: float = 0.1
+    ride_max_nfev: int = 10
     refine_settings: RefineSettings = field(default_factory=RefineSettings)
     torso_settings: TorsoSettings = field(default_factory=TorsoSettings)
 
@@ -106,9 +116,11 @@ def reconstruct_robust(
     joints, and the reconstruction run again, that many times.
     """
     uv = np.array(xy, dtype=float)
+    ride_share = float("nan")
     report(progress, 0, 4, "reconstruction: torso model and pose")
     # the torso's blocks are modelled by the torso fit itself and the surface passes move only
-    # the limbs' and the head's, so the torso is fitted once
+    # the limbs' and the head's; the torso is fitted again only where its limbs carried the
+    # shoulder and hip-joint blocks off the rigid model
     fit = fit_torso(xy, weight, camera, prior_groups(height), fps, settings.torso_settings, height)
     check(cancel)
     for _ in range(settings.surface_passes):
@@ -124,12 +136,17 @@ def reconstruct_robust(
             progress=progress,
             cancel=cancel,
         )
+        if settings.torso_refit:
+            fit, ride_share = refit_torso(
+                fit, first.points_camera, xy, weight, height, fps, camera, settings
+            )
         offsets = block_offsets(first.points_camera, height)
         uv = joint_pixels(xy, first.points_camera, offsets, camera)
     res = _reconstruct_once(
         uv, weight, camera, height, fps, settings, fit, True, progress=progress, cancel=cancel
     )
     res.report["surface_passes"] = settings.surface_passes
+    res.report["torso_ride_share"] = ride_share
     report(progress, 4, 4, "reconstruction: done")
     return res
 
@@ -216,6 +233,77 @@ def _reconstruct_once(
             }
         )
     return RobustResult(pts, joint_lengths(groups), f, missed, ambiguous, rep)
+
+
+#: The torso blocks sewn on a limb (they turn round their joint with the upper arm or the
+#: thigh), each with the limb's next joint.
+RIDERS: tuple[tuple[str, str], ...] = (
+    ("r_shoulder", "r_elbow"),
+    ("l_shoulder", "l_elbow"),
+    ("r_hip", "r_knee"),
+    ("l_hip", "l_knee"),
+)
+
+
+def refit_torso(
+    fit: TorsoFit,
+    points: np.ndarray,
+    xy: np.ndarray,
+    weight: np.ndarray,
+    height: float,
+    fps: float,
+    camera: Camera,
+    settings: RobustSettings,
+) -> tuple[TorsoFit, float]:
+    """The torso fitted again with the shoulder and hip-joint blocks where a first
+    reconstruction ``points`` (F, 16, 3, camera frame) puts them; and the share of frames
+    in which one of them rode far off the rigid model.
+
+    Those four blocks sit on the upper arms and thighs and turn round their joints with
+    them: a thigh lifted to a squat's horizontal takes its block 30-50 px up at 720p, arms
+    held forward take the shoulders' 12-16 px. The rigid model reads them as a trunk
+    leaning less and standing farther (a squat filmed from 20° above came out 0.9 m too
+    far, its hip joints 15 cm behind the pelvis). Here each block's offset from its joint
+    is predicted from the first reconstruction's limb (:func:`block_offsets`), where the
+    limb's two depth roots agree on it within ``ride_agree_m`` (an arm raised sideways or
+    forwards puts it differently; then the model's own offset stays). Unless a block rides
+    farther than ``ride_far_m`` from the model's offset in ``ride_share`` of the frames,
+    the first fit is kept: its offsets are as good there, and a refit only perturbs the
+    limbs' root choices downstream.
+    """
+    off = block_offsets(points, height, tuple(b for b, _ in RIDERS))  # camera frame
+    other = np.array(points, dtype=float)
+    for block, child in RIDERS:  # the child's other root on its ray
+        c, b = INDEX[child], INDEX[block]
+        t = np.linalg.norm(points[:, c], axis=-1, keepdims=True)
+        ray = points[:, c] / np.maximum(t, 1e-9)
+        other[:, c] = (2.0 * np.sum(ray * points[:, b], axis=-1, keepdims=True) - t) * ray
+    off_other = block_offsets(other, height, tuple(b for b, _ in RIDERS))
+    model_off = np.einsum("fba,fjb->fja", fit.R, off)  # into the torso's model frame
+    riders = np.isin(np.arange(N_JOINTS), [INDEX[b] for b, _ in RIDERS])
+    sure = np.linalg.norm(off_other - off, axis=-1) <= settings.ride_agree_m
+    model_off[~(sure & riders[None, :])] = np.nan
+    static = np.zeros((N_JOINTS, 3))
+    static[list(TORSO_JOINTS), 2] = np.asarray(settings.torso_settings.block_depth) * height
+    moved = np.linalg.norm(np.nan_to_num(model_off - static), axis=-1)
+    share = float(np.mean(np.any(moved > settings.ride_far_m, axis=1)))
+    if share < settings.ride_share:
+        return fit, share
+    refit = fit_torso(
+        xy,
+        weight,
+        camera,
+        prior_groups(height),
+        fps,
+        dataclasses.replace(settings.torso_settings, max_nfev=settings.ride_max_nfev),
+        height,
+        offsets=model_off,
+        start=fit,
+    )
+    log.info(
+        "torso refitted: a shoulder or hip-joint block rode off in %.0f%% of frames", 100 * share
+    )
+    return refit, share
 
 
 def _floors(settings: RobustSettings, observed: np.ndarray) -> np.ndarray:

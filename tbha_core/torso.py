@@ -97,6 +97,13 @@ def model_from_dims(dims: np.ndarray) -> np.ndarray:
     return out
 
 
+def _all_dims(model: np.ndarray) -> np.ndarray:
+    """All of :data:`_DIMS` of a symmetric model (the inverse of :func:`model_from_dims`)."""
+    m = model
+    forward = [m[INDEX[j], 2] for j in ("chest", "neck", "l_shoulder", "l_hip")]
+    return np.concatenate([dims_from_model(m), forward])
+
+
 def dims_from_model(model: np.ndarray) -> np.ndarray:
     """Inverse of :func:`model_from_dims` (mirror sides averaged, depth dropped)."""
     m = model
@@ -189,6 +196,9 @@ def fit_torso(
     fps: float,
     settings: TorsoSettings = TorsoSettings(),
     height: float = 1.75,
+    *,
+    offsets: np.ndarray | None = None,
+    start: TorsoFit | None = None,
 ) -> TorsoFit:
     """Fit the symmetric torso model and every frame's pose to the clip.
 
@@ -199,6 +209,10 @@ def fit_torso(
     from the mirror-ambiguity choice of :mod:`tbha_core.torso_ambiguity`; the fit then moves
     the dimensions (within ``sigma_dims_rel`` of the spine) and every pose together, with the
     lean and facing priors, the pose changing smoothly from frame to frame.
+
+    offsets (F, 16, 3): model-frame block-minus-joint vectors that replace the blocks' fixed
+    depths (``block_depth``) where finite, e.g. a shoulder block carried round by its upper
+    arm. start: a previous fit whose dimensions, poses and up the fit starts from instead.
     """
     s = settings
     n = xy.shape[0]
@@ -208,8 +222,12 @@ def fit_torso(
     dims_prior = np.concatenate([prior6, np.zeros(len(_FORWARD))])
     upright = upright_frames(xy, weight)
     dims_img = np.concatenate([dims_from_image(xy, upright, prior6), np.zeros(len(_FORWARD))])
-    blocks = np.zeros((k, 3))
-    blocks[:, 2] = np.asarray(s.block_depth, dtype=float) * height  # model +Z is forward
+    blocks0 = np.zeros((k, 3))
+    blocks0[:, 2] = np.asarray(s.block_depth, dtype=float) * height  # model +Z is forward
+    blocks = np.broadcast_to(blocks0, (n, k, 3)).copy()
+    if offsets is not None:
+        given = np.all(np.isfinite(offsets[:, idx]), axis=-1)
+        blocks[given] = offsets[:, idx][given]
     uv = xy[:, idx]
     observed = (weight[:, idx] > 0) & np.all(np.isfinite(uv), axis=-1)
     # the poses' candidates from the trunk and shoulders alone where four of them are seen:
@@ -217,9 +235,17 @@ def fit_torso(
     trunk = observed.copy()
     enough = trunk[:, :5].sum(axis=1) >= 4
     trunk[enough, 5:] = False
-    path = choose_path(uv, trunk, model_from_dims(dims_img)[idx] + blocks, camera.K, s.facing)
-    base = Rotation.from_matrix(path.R[0])
-    rv0 = (Rotation.from_matrix(path.R) * base.inv()).as_rotvec()  # small rotations about frame 0
+    if start is None:
+        path = choose_path(uv, trunk, model_from_dims(dims_img)[idx] + blocks0, camera.K, s.facing)
+        R_start, t_start, up0 = path.R, path.t, path.up
+        dims_start = dims_img
+    else:
+        R_start, t_start, up0 = start.R, start.t, start.up
+        dims_start = _all_dims(start.model)
+    up = up0
+    pitch = float(np.degrees(np.arcsin(np.clip(-up[2], -1.0, 1.0))))
+    base = Rotation.from_matrix(R_start[0])
+    rv0 = (Rotation.from_matrix(R_start) * base.inv()).as_rotvec()  # small rotations about frame 0
     R_base = base.as_matrix()
     w = np.where(np.all(np.isfinite(uv), axis=-1), np.sqrt(np.clip(weight[:, idx], 0, None)), 0.0)
     w_across = w / (s.sigma_px * np.asarray(s.block_scale, dtype=float))
@@ -241,8 +267,6 @@ def fit_torso(
     n_front = np.sqrt(observed[:, :3].sum(axis=1))
     fs = s.facing
 
-    up = path.up
-
     def unpack(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         dims = np.concatenate([[dims_prior[0]], x[:nd]])
         poses = x[nd:].reshape(n, 6)
@@ -252,7 +276,7 @@ def fit_torso(
     def residuals(x: np.ndarray) -> np.ndarray:
         dims, R, poses = unpack(x)
         model = model_from_dims(dims)[idx] + blocks  # the blocks sit in front of the joints
-        pc = np.einsum("fab,jb->fja", R, model) + poses[:, None, 3:]
+        pc = np.einsum("fab,fjb->fja", R, model) + poses[:, None, 3:]
         z = np.maximum(pc[..., 2], 1e-3)
         r = np.stack(
             [cx + f * pc[..., 0] / z - uv[..., 0], cy + f * pc[..., 1] / z - uv[..., 1]], -1
@@ -278,7 +302,7 @@ def fit_torso(
         return np.concatenate(out)
 
     pat = _torso_sparsity(n, k, nd)
-    x0 = np.concatenate([dims_img[1:], np.column_stack([rv0, path.t]).ravel()])
+    x0 = np.concatenate([dims_start[1:], np.column_stack([rv0, t_start]).ravel()])
     sol = least_squares(
         residuals,
         x0,
@@ -290,12 +314,11 @@ def fit_torso(
     )
     log.debug("torso fit: %s, %d evaluations, cost %.1f", sol.message, sol.nfev, sol.cost)
     dims, R, poses = unpack(sol.x)
-    pitch = path.pitch_deg
     model = model_from_dims(dims)
     pts = np.full((n, N_JOINTS, 3), np.nan)
     pts[:, idx] = np.einsum("fab,jb->fja", R, model[idx]) + poses[:, None, 3:]
     on_body = np.full((n, N_JOINTS, 3), np.nan)
-    on_body[:, idx] = np.einsum("fab,jb->fja", R, model[idx] + blocks) + poses[:, None, 3:]
+    on_body[:, idx] = np.einsum("fab,fjb->fja", R, model[idx] + blocks) + poses[:, None, 3:]
     res = sol.fun[: n * 2 * k].reshape(n, k, 2)
     used = w > 0
     unw = np.stack([w_across, w_up], axis=-1)

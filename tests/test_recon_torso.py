@@ -149,3 +149,39 @@ def test_torso_settings_reach_the_fit() -> None:
     assert np.allclose(
         up_from_pitch(s.facing.pitch_deg), [0.0, -np.cos(np.radians(20)), -np.sin(np.radians(20))]
     )
+
+
+def test_squat_torso_refitted_with_the_blocks_its_limbs_carry() -> None:
+    """A squat's thighs reach the horizontal and take the hip-joint blocks up with them; the
+    arms held forward take the shoulders'. Fitted rigidly, the torso leans too little and
+    stands too far; fitted again with those blocks placed on the first pass's limbs it comes
+    much closer. Blocks where the renderer sews them, projected exactly (no tracker).
+    Measured (3 s squat, seed 0): 237 mm without the refit, 153 mm with it."""
+    from tbha_core.metrics import mpjpe_mm
+    from tbha_core.reconstruction import ReconstructOptions, reconstruct
+    from tbha_core.render.body import BodyShape, blocks, primitives
+    from tbha_core.tracks import JointState, Tracks2D
+
+    m = procedural_motion("squat", height=1.75, duration=3.0, fps=30.0, seed=0)
+    centre = m.positions[:, 0].mean(axis=0)
+    centre[1] = 0.0
+    cam = CameraSettings.frontal(distance=4.0, height=1.2, pitch_deg=5.0).build(1280, 720, centre)
+    shape = BodyShape(height=1.75)
+    sewn = np.stack(
+        [[b.centre for b in blocks(p, shape, primitives(p, shape))] for p in m.positions]
+    )
+    n = sewn.shape[0]
+    tracks = Tracks2D(
+        np.arange(n),
+        cam.project(sewn),
+        np.ones((n, 16)),
+        np.full((n, 16), JointState.TRACKED, dtype=np.uint8),
+        image_size=(1280, 720),
+        fps=30.0,
+    )
+    refit = reconstruct(tracks, cam, height=1.75)
+    rigid = reconstruct(tracks, cam, height=1.75, options=ReconstructOptions(torso_refit=False))
+    assert refit.meta["torso_ride_share"] > 0.1
+    err, err_rigid = mpjpe_mm(refit.xyz, m.positions), mpjpe_mm(rigid.xyz, m.positions)
+    assert err < err_rigid - 50.0
+    assert err < 190.0
