@@ -1,11 +1,13 @@
 """Issue 5's suite, 3D only, from cached tracks: where each case's 3D error comes from.
 
-    python benchmarks/suite3d.py [--cases a,b,...] [--methods robust,paper] [--split]
+    python benchmarks/suite3d.py [--set suite|holdout|all] [--cases a,b,...]
+                                 [--methods robust,paper] [--split]
 
-The clips and cases are those of ``benchmarks/suite.py``. Each case is tracked once per
-method (robust and paper tracking) and the tracks are kept in ``$TBHA_TRACK_CACHE`` (default
-``tracks/`` in the clips' cache; keyed by the tracker's source too), so the 3D can be re-run
-quickly. For each case and method it prints the 3D MPJPE
+The clips and cases are those of ``benchmarks/suite.py``, or with ``--set holdout`` the
+held-out ones of ``benchmarks/holdout.py`` (``--set all``: both, each set's mean printed).
+Each case is tracked once per method (robust and paper tracking) and the tracks are kept in
+``$TBHA_TRACK_CACHE`` (default ``tracks/`` in the clips' cache; keyed by the tracker's source
+too), so the 3D can be re-run quickly. For each case and method it prints the 3D MPJPE
 after one similarity alignment over the clip, as the suite computes it (tracked 2D, calibrated
 camera). With ``--split`` it also prints, for the robust method, the MPJPE from the truth's 2D
 blocks (the rendered blocks' projections, hidden where less than half of a block is seen)
@@ -30,6 +32,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _clips import Clip, cache_dir, rendered  # noqa: E402
+from holdout import HOLDOUT  # noqa: E402
 from suite import CASES  # noqa: E402
 
 from tbha_core.calibration import calibrate, focal_prior  # noqa: E402
@@ -41,6 +44,8 @@ from tbha_core.suit import default_suit  # noqa: E402
 from tbha_core.tracking import TrackerOptions, first_frame, track  # noqa: E402
 from tbha_core.tracks import JointState, Tracks2D  # noqa: E402
 from tbha_core.video import open_video  # noqa: E402
+
+ALL_CASES = {**CASES, **HOLDOUT}
 
 
 def track_cache() -> Path:
@@ -66,7 +71,7 @@ def cached_tracks(name: str, path: Path, method: str) -> Tracks2D:
     and the tracker's source)."""
     npz = track_cache() / f"{path.stem}-{method}-{_tracker_key()}.tracks.npz"
     if not npz.exists():
-        suit = CASES[name][1] or default_suit()
+        suit = ALL_CASES[name][1] or default_suit()
         with open_video(path) as video:
             labels = first_frame(video, suit)
             t = track(video, suit, labels=labels, options=TrackerOptions(method=method))
@@ -108,7 +113,7 @@ def solve(tracks: Tracks2D, camera: Camera | None, height: float, method: str) -
 
 
 def run_case(name: str, methods: list[str], split: bool) -> dict[str, float]:
-    clip, suit = CASES[name]
+    clip, suit = ALL_CASES[name]
     suit = suit or default_suit()
     clip = Clip(clip.name, clip.motion, clip.settings, clip.source + f" suit={suit.name}")
     path, truth = rendered(clip, suit=suit)
@@ -140,17 +145,26 @@ def run_case(name: str, methods: list[str], split: bool) -> dict[str, float]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--set", choices=("suite", "holdout", "all"), default="suite")
+    ap.add_argument("--cases", default=None, help="comma-separated names (default: the set's)")
     ap.add_argument("--methods", default="robust,paper")
     ap.add_argument("--split", action="store_true", help="also truth 2D, true and calibrated")
     args = ap.parse_args()
     logging.basicConfig(level=logging.ERROR)
     methods = args.methods.split(",")
-    rows = [run_case(c, methods, args.split) for c in args.cases.split(",")]
+    sets = {"suite": list(CASES), "holdout": list(HOLDOUT)}
+    if args.set == "all":
+        sets["all"] = list(CASES) + list(HOLDOUT)
+    names = args.cases.split(",") if args.cases else sets[args.set if args.set != "all" else "all"]
+    rows = {c: run_case(c, methods, args.split) for c in names}
     keys = (["truecam", "calib"] if args.split and "robust" in methods else []) + methods
-    print(
-        "mean MPJPE: " + ", ".join(f"{k} {np.nanmean([r[k] for r in rows]):.1f} mm" for k in keys)
-    )
+    for label, members in sets.items():
+        got = [rows[c] for c in members if c in rows]
+        if got and (args.set == "all" or label == args.set):
+            print(
+                f"mean MPJPE ({label}, {len(got)} cases): "
+                + ", ".join(f"{k} {np.nanmean([r[k] for r in got]):.1f} mm" for k in keys)
+            )
     return 0
 
 
