@@ -141,7 +141,10 @@ def floor_normal(
     if options.up == "y":
         return np.array([0.0, 1.0, 0.0]), False
     feet = xyz[:, [leg[2] for leg in LEGS]]
-    lift = xyz[:, INDEX["hip"]] - np.nanmean(feet, axis=1)
+    known = np.all(np.isfinite(feet), axis=-1, keepdims=True)  # (F, 2, 1)
+    count = known.sum(axis=1)
+    mid = np.where(known, feet, 0.0).sum(axis=1) / np.where(count > 0, count, np.nan)
+    lift = xyz[:, INDEX["hip"]] - mid  # NaN where neither foot is known
     ok = np.all(np.isfinite(lift), axis=-1)
     if not ok.any():
         return np.array([0.0, 1.0, 0.0]), False
