@@ -237,12 +237,11 @@ def fit_torso(
     trunk[enough, 5:] = False
     if start is None:
         path = choose_path(uv, trunk, model_from_dims(dims_img)[idx] + blocks0, camera.K, s.facing)
-        R_start, t_start, up0 = path.R, path.t, path.up
+        R_start, t_start, up = path.R, path.t, path.up
         dims_start = dims_img
     else:
-        R_start, t_start, up0 = start.R, start.t, start.up
+        R_start, t_start, up = start.R, start.t, start.up
         dims_start = _all_dims(start.model)
-    up = up0
     pitch = float(np.degrees(np.arcsin(np.clip(-up[2], -1.0, 1.0))))
     base = Rotation.from_matrix(R_start[0])
     rv0 = (Rotation.from_matrix(R_start) * base.inv()).as_rotvec()  # small rotations about frame 0
