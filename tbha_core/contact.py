@@ -151,7 +151,10 @@ def floor_normal(
     up = lift[ok].mean(axis=0)
     up /= np.linalg.norm(up)
     spanned = False
-    slow = np.isfinite(speeds) & (speeds <= np.nanpercentile(speeds, 30.0))
+    timed = np.isfinite(speeds)
+    if not timed.any():  # a single frame: no speeds, no footprints
+        return up, False
+    slow = timed & (speeds <= np.percentile(speeds[timed], 30.0))
     prints = feet[slow]
     if prints.shape[0] >= 6:
         centred = prints - prints.mean(axis=0)
