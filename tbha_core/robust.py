@@ -56,9 +56,9 @@ class RobustSettings:
     and right counted together; a few glimpses of a mostly hidden elbow (a boxer's guard)
     read short, and then the bone keeps the legs' floor.
 
-    torso_refit, ride_agree_m, ride_far_m, ride_share: after the first pass (with
-    ``surface_passes``), fit the torso again with the shoulder and hip-joint blocks placed
-    on the first pass's limbs (:func:`refit_torso`).
+    torso_refit, ride_agree_m, ride_far_m, ride_share, ride_max_nfev, ride_rms_ratio: after
+    the first pass (with ``surface_passes``), fit the torso again with the shoulder and
+    hip-joint blocks placed on the first pass's limbs (:func:`refit_torso`).
     """
 
     refine: bool = True
@@ -80,6 +80,7 @@ class RobustSettings:
     ride_far_m: float = 0.04
     ride_share: float = 0.1
     ride_max_nfev: int = 10
+    ride_rms_ratio: float = 1.3
     refine_settings: RefineSettings = field(default_factory=RefineSettings)
     torso_settings: TorsoSettings = field(default_factory=TorsoSettings)
 
@@ -269,7 +270,10 @@ def refit_torso(
     forwards puts it differently; then the model's own offset stays). Unless a block rides
     farther than ``ride_far_m`` from the model's offset in ``ride_share`` of the frames,
     the first fit is kept: its offsets are as good there, and a refit only perturbs the
-    limbs' root choices downstream.
+    limbs' root choices downstream. A refit whose blocks sit more than ``ride_rms_ratio``
+    times farther (RMS) from the torso than the first fit's is rejected too: the image does
+    not show the riding the first pass predicts (on projected truth whose blocks stay in
+    front of their joints, 1.4-2.9 times; on rendered clips where they ride, 0.6-1.2).
     """
     off = block_offsets(points, height, tuple(b for b, _ in RIDERS))  # camera frame
     other = np.array(points, dtype=float)
@@ -300,6 +304,13 @@ def refit_torso(
         offsets=model_off,
         start=fit,
     )
+    if refit.rms_px > settings.ride_rms_ratio * fit.rms_px:
+        log.info(
+            "torso refit rejected: blocks %.2f px off the refitted torso against %.2f",
+            refit.rms_px,
+            fit.rms_px,
+        )
+        return fit, share
     log.info(
         "torso refitted: a shoulder or hip-joint block rode off in %.0f%% of frames", 100 * share
     )

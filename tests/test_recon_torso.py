@@ -185,3 +185,21 @@ def test_squat_torso_refitted_with_the_blocks_its_limbs_carry() -> None:
     err, err_rigid = mpjpe_mm(refit.xyz, m.positions), mpjpe_mm(rigid.xyz, m.positions)
     assert err < err_rigid - 50.0
     assert err < 190.0
+
+
+def test_torso_refit_rejected_where_the_blocks_do_not_ride() -> None:
+    """Projected truth whose blocks stay a fixed few centimetres in front of their joints
+    (tbha_core.groundtruth) shows no riding: the refit, which would place the shoulder and
+    hip-joint blocks on the squatting limbs, fits them worse and is rejected, so the result
+    is the rigid fit's (measured: 1.73 -> 2.47 px; without the check 49 -> 77 mm)."""
+    from tbha_core.reconstruction import ReconstructOptions, reconstruct
+
+    m = procedural_motion("squat", height=1.75, duration=3.0, fps=30.0, seed=0)
+    centre = m.positions[:, 0].mean(axis=0)
+    centre[1] = 0.0
+    cam = CameraSettings.frontal(distance=3.5).build(1280, 720, centre)
+    tracks = simulate_tracks(m, cam, TrackSimulation(seed=1))
+    refit = reconstruct(tracks, cam, height=1.75)
+    rigid = reconstruct(tracks, cam, height=1.75, options=ReconstructOptions(torso_refit=False))
+    assert refit.meta["torso_ride_share"] > 0.1  # the first pass predicted riding blocks
+    np.testing.assert_allclose(refit.xyz, rigid.xyz, atol=1e-9, equal_nan=True)
