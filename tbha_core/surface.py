@@ -145,10 +145,8 @@ def block_offsets(
             axis = _unit(axis)
             front = fwd["upper"] if part in ("shoulder", "elbow", "hand") else fwd["pelvis"]
             n = _perp(front, axis)
-            # blended toward up as the limb itself points forward (the suit's blocks face up
-            # then: on top of an arm held out in front, of a thigh raised to the horizontal)
-            w = np.maximum(0.0, 0.6 - np.linalg.norm(n, axis=-1, keepdims=True))
-            n = _unit(n + 2.0 * w * _unit(_perp(up, axis)))
+            pointing = np.linalg.norm(n, axis=-1, keepdims=True) < 0.3  # limb points forward
+            n = _unit(np.where(pointing, _perp(up, axis), n))
             if part == "elbow":
                 n = _elbow_turn(p, side, axis, n)
             depth = SURFACE_DEPTH["hip_joint" if part == "hip" else part]
