@@ -34,7 +34,14 @@ from tbha_core.progress import CancelToken, Progress, check, report
 from tbha_core.refine import RefineSettings, refine_clip
 from tbha_core.skeleton import INDEX, N_JOINTS, PARENT
 from tbha_core.surface import block_offsets, joint_pixels
-from tbha_core.torso import TORSO_JOINTS, TorsoFit, TorsoSettings, fit_torso, torso_groups
+from tbha_core.torso import (
+    TORSO_JOINTS,
+    TorsoFit,
+    TorsoSettings,
+    fit_torso,
+    fixed_block_offsets,
+    torso_groups,
+)
 
 log = logging.getLogger(__name__)
 
@@ -287,9 +294,8 @@ def refit_torso(
     riders = np.isin(np.arange(N_JOINTS), [INDEX[b] for b, _ in RIDERS])
     sure = np.linalg.norm(off_other - off, axis=-1) <= settings.ride_agree_m
     model_off[~(sure & riders[None, :])] = np.nan
-    static = np.zeros((N_JOINTS, 3))
-    static[list(TORSO_JOINTS), 2] = np.asarray(settings.torso_settings.block_depth) * height
-    moved = np.linalg.norm(np.nan_to_num(model_off - static), axis=-1)
+    fixed = fixed_block_offsets(settings.torso_settings, height)
+    moved = np.linalg.norm(np.nan_to_num(model_off - fixed), axis=-1)
     share = float(np.mean(np.any(moved > settings.ride_far_m, axis=1)))
     if share < settings.ride_share:
         return fit, share

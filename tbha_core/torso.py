@@ -188,6 +188,14 @@ class TorsoSettings:
     max_nfev: int = 30
 
 
+def fixed_block_offsets(settings: TorsoSettings, height: float) -> np.ndarray:
+    """(16, 3) the model's own block-minus-joint vectors (model frame, +Z forward): each torso
+    block ``block_depth`` of stature in front of its joint; zero elsewhere."""
+    out = np.zeros((N_JOINTS, 3))
+    out[list(TORSO_JOINTS), 2] = np.asarray(settings.block_depth, dtype=float) * height
+    return out
+
+
 def fit_torso(
     xy: np.ndarray,
     weight: np.ndarray,
@@ -222,8 +230,7 @@ def fit_torso(
     dims_prior = np.concatenate([prior6, np.zeros(len(_FORWARD))])
     upright = upright_frames(xy, weight)
     dims_img = np.concatenate([dims_from_image(xy, upright, prior6), np.zeros(len(_FORWARD))])
-    blocks0 = np.zeros((k, 3))
-    blocks0[:, 2] = np.asarray(s.block_depth, dtype=float) * height  # model +Z is forward
+    blocks0 = fixed_block_offsets(s, height)[idx]
     blocks = np.broadcast_to(blocks0, (n, k, 3)).copy()
     if offsets is not None:
         given = np.all(np.isfinite(offsets[:, idx]), axis=-1)
