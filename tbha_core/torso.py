@@ -25,7 +25,6 @@ import logging
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
@@ -34,6 +33,7 @@ from tbha_core.camera import Camera
 from tbha_core.lsq import data_only_loss
 from tbha_core.skeleton import INDEX, N_JOINTS, PARENT, rest_pose
 from tbha_core.torso_ambiguity import FacingSettings, choose_path
+from tbha_core.torso_problem import TorsoProblem
 
 log = logging.getLogger(__name__)
 
@@ -186,6 +186,7 @@ class TorsoSettings:
     rot_accel: float = 30.0
     lin_accel: float = 4.0
     max_nfev: int = 30
+    jacobian: str = "analytic"
 
 
 def fixed_block_offsets(settings: TorsoSettings, height: float) -> np.ndarray:
@@ -252,15 +253,8 @@ def fit_torso(
     pitch = float(np.degrees(np.arcsin(np.clip(-up[2], -1.0, 1.0))))
     base = Rotation.from_matrix(R_start[0])
     rv0 = (Rotation.from_matrix(R_start) * base.inv()).as_rotvec()  # small rotations about frame 0
-    R_base = base.as_matrix()
     w = np.where(np.all(np.isfinite(uv), axis=-1), np.sqrt(np.clip(weight[:, idx], 0, None)), 0.0)
-    w_across = w / (s.sigma_px * np.asarray(s.block_scale, dtype=float))
-    w_up = w / (s.sigma_px * np.asarray(s.block_scale_up, dtype=float))
     uv = np.nan_to_num(uv)
-    f, cx, cy = camera.f, camera.cx, camera.cy
-    w_rot = fps**2 / s.rot_accel
-    w_lin = fps**2 / s.lin_accel
-    nd = len(_DIMS) - 1
     sig_dims = np.concatenate(
         [
             np.full(5, s.sigma_dims_rel * dims_prior[0]),
@@ -270,64 +264,51 @@ def fit_torso(
     # the model's small misfits pull its dimensions harder the longer the clip; the priors are
     # per-frame pseudo-observations so that their balance does not change with the length
     dims_weight = np.sqrt(max(n, 1) / DIMS_PRIOR_FRAMES)
-    n_front = np.sqrt(observed[:, :3].sum(axis=1))
-    fs = s.facing
-
-    def unpack(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        dims = np.concatenate([[dims_prior[0]], x[:nd]])
-        poses = x[nd:].reshape(n, 6)
-        R = Rotation.from_rotvec(poses[:, :3]).as_matrix() @ R_base
-        return dims, R, poses
-
-    def residuals(x: np.ndarray) -> np.ndarray:
-        dims, R, poses = unpack(x)
-        model = model_from_dims(dims)[idx] + blocks  # the blocks sit in front of the joints
-        pc = np.einsum("fab,fjb->fja", R, model) + poses[:, None, 3:]
-        z = np.maximum(pc[..., 2], 1e-3)
-        r = np.stack(
-            [cx + f * pc[..., 0] / z - uv[..., 0], cy + f * pc[..., 1] / z - uv[..., 1]], -1
-        )
-        # the trunk's up in the image at each block: residuals along it and across it
-        a = pc[..., :2] + 0.05 * R[:, None, :2, 1]
-        e = (
-            a / np.maximum(pc[..., 2:3] + 0.05 * R[:, None, 2:3, 1], 1e-3)
-            - pc[..., :2] / z[..., None]
-        )
-        e /= np.linalg.norm(e, axis=-1, keepdims=True) + 1e-12
-        along = np.sum(r * e, axis=-1)
-        across = r[..., 0] * e[..., 1] - r[..., 1] * e[..., 0]
-        out = [np.stack([across * w_across, along * w_up], axis=-1).ravel()]
-        out.append(_lean_residuals(R, up, s.lean_sigma).ravel())
-        centre = poses[:, 3:] / np.linalg.norm(poses[:, 3:], axis=-1, keepdims=True)
-        facing = -np.sum(R[:, :, 2] * centre, axis=-1)
-        out.append(n_front * np.maximum(0.0, fs.facing_margin - facing) / 0.1)
-        out.append((dims[1:] - dims_img[1:]) / sig_dims * dims_weight)
-        if n >= 3:
-            acc = poses[2:] - 2 * poses[1:-1] + poses[:-2]
-            out.append((acc * np.array([w_rot] * 3 + [w_lin] * 3)).ravel())
-        return np.concatenate(out)
-
-    pat = _torso_sparsity(n, k, nd)
+    basis = np.stack([model_from_dims(d)[idx] for d in np.eye(len(_DIMS))], axis=-1)
+    prob = TorsoProblem(
+        uv,
+        blocks,
+        w / (s.sigma_px * np.asarray(s.block_scale, dtype=float)),
+        w / (s.sigma_px * np.asarray(s.block_scale_up, dtype=float)),
+        (camera.f, camera.cx, camera.cy),
+        basis,
+        float(dims_prior[0]),
+        dims_img[1:],
+        sig_dims / dims_weight,
+        base.as_matrix(),
+        up,
+        s.lean_sigma,
+        s.facing.facing_margin,
+        np.sqrt(observed[:, :3].sum(axis=1)),
+        fps**2 / s.rot_accel,
+        fps**2 / s.lin_accel,
+    )
     x0 = np.concatenate([dims_start[1:], np.column_stack([rv0, t_start]).ravel()])
+    if s.jacobian == "analytic":
+        jac_args: dict[str, object] = {"jac": prob.jacobian}
+    elif s.jacobian == "finite-difference":
+        jac_args = {"jac": "2-point", "jac_sparsity": prob.pattern(x0)}
+    else:
+        raise ValueError(f"jacobian must be 'analytic' or 'finite-difference', got {s.jacobian!r}")
     sol = least_squares(
-        residuals,
+        prob.residuals,
         x0,
-        jac_sparsity=pat,
         method="trf",
         x_scale="jac",
-        loss=data_only_loss(n * 2 * k, 3.0, "soft_l1"),  # robust on the blocks, not the priors
+        loss=data_only_loss(prob.n_reproj, 3.0, "soft_l1"),  # robust on the blocks, not the priors
         max_nfev=s.max_nfev,
+        **jac_args,  # type: ignore[arg-type]
     )
     log.debug("torso fit: %s, %d evaluations, cost %.1f", sol.message, sol.nfev, sol.cost)
-    dims, R, poses = unpack(sol.x)
+    dims, R, poses = prob.unpack(sol.x)
     model = model_from_dims(dims)
     pts = np.full((n, N_JOINTS, 3), np.nan)
     pts[:, idx] = np.einsum("fab,jb->fja", R, model[idx]) + poses[:, None, 3:]
     on_body = np.full((n, N_JOINTS, 3), np.nan)
     on_body[:, idx] = np.einsum("fab,fjb->fja", R, model[idx] + blocks) + poses[:, None, 3:]
-    res = sol.fun[: n * 2 * k].reshape(n, k, 2)
+    res = sol.fun[: prob.n_reproj].reshape(n, k, 2)
     used = w > 0
-    unw = np.stack([w_across, w_up], axis=-1)
+    unw = np.stack([prob.w_across, prob.w_up], axis=-1)
     rms = float(
         np.sqrt(np.mean(np.sum((res / np.where(used[..., None], unw, 1.0)) ** 2, -1)[used]))
     )
@@ -409,58 +390,6 @@ def dims_from_image(xy: np.ndarray, upright: np.ndarray, prior_dims: np.ndarray)
             med(-(b[:, j["l_hip"]] + b[:, j["r_hip"]]) / 2),
         ]
     )
-
-
-def _lean_residuals(R: np.ndarray, up: np.ndarray, sigma: tuple[float, float, float]) -> np.ndarray:
-    """(F, 2) the torso's lean from ``up``: forwards-or-backwards and sideways, each the sine
-    over its ``sigma`` (forward, back, side), as a soft-L1 residual: quadratic for a small
-    lean, growing only as its square root for a real bow, which the blocks then show."""
-    u, w = R[:, :, 1], R[:, :, 2]
-    tilt = u - np.sum(u * up, axis=-1, keepdims=True) * up
-    wh = w - np.sum(w * up, axis=-1, keepdims=True) * up
-    wh /= np.linalg.norm(wh, axis=-1, keepdims=True) + 1e-9
-    fwd = np.sum(tilt * wh, axis=-1)
-    side = np.sum(tilt * np.cross(up, wh), axis=-1)
-    u = np.column_stack([np.where(fwd > 0, fwd / sigma[0], fwd / sigma[1]), side / sigma[2]])
-    return np.sign(u) * np.sqrt(2.0 * (np.sqrt(1.0 + u * u) - 1.0))
-
-
-def _torso_sparsity(n: int, k: int, nd: int) -> sp.csr_matrix:
-    """Which torso-fit parameters each residual depends on: ``nd`` dimensions, then six per
-    frame."""
-    rows, cols = [], []
-    r = np.arange(n * 2 * k)  # reprojection: the dimensions and the frame's pose
-    frame = r // (2 * k)
-    for c in range(nd):
-        rows.append(r)
-        cols.append(np.full(r.size, c))
-    for c in range(6):
-        rows.append(r)
-        cols.append(nd + 6 * frame + c)
-    r0 = n * 2 * k
-    r = r0 + np.arange(2 * n)  # lean priors: the frame's rotation
-    for c in range(3):
-        rows.append(r)
-        cols.append(nd + 6 * (np.arange(2 * n) // 2) + c)
-    r0 += 2 * n
-    r = r0 + np.arange(n)  # facing: the frame's rotation and translation
-    for c in range(6):
-        rows.append(r)
-        cols.append(nd + 6 * np.arange(n) + c)
-    r0 += n
-    for c in range(nd):  # priors of the dimensions
-        rows.append(np.array([r0]))
-        cols.append(np.array([c]))
-        r0 += 1
-    if n >= 3:  # accelerations: the same parameter in three frames
-        tt, cc_ = np.meshgrid(np.arange(1, n - 1), np.arange(6), indexing="ij")
-        r = r0 + np.arange(tt.size)
-        for dt in (-1, 0, 1):
-            rows.append(r)
-            cols.append(nd + 6 * (tt.ravel() + dt) + cc_.ravel())
-        r0 += tt.size
-    rr, cc = np.concatenate(rows), np.concatenate(cols)
-    return sp.csr_matrix((np.ones(rr.size, dtype=np.int8), (rr, cc)), shape=(r0, nd + 6 * n))
 
 
 def torso_groups(model: np.ndarray, groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.optimize._numdiff import approx_derivative
 from scipy.spatial.transform import Rotation
 
 from tbha_core.bones import prior_groups
@@ -20,7 +21,14 @@ from tbha_core.reconstruction import fill_gaps, observed_mask
 from tbha_core.render.procedural import procedural_motion
 from tbha_core.render.scene import CameraSettings
 from tbha_core.skeleton import INDEX
-from tbha_core.torso import TORSO_JOINTS, TorsoSettings, fit_torso, torso_model
+from tbha_core.torso import (
+    TORSO_JOINTS,
+    TorsoSettings,
+    dims_from_model,
+    fit_torso,
+    model_from_dims,
+    torso_model,
+)
 from tbha_core.torso_ambiguity import (
     FacingSettings,
     choose_path,
@@ -28,6 +36,7 @@ from tbha_core.torso_ambiguity import (
     lean_cost,
     up_from_pitch,
 )
+from tbha_core.torso_problem import TorsoProblem
 
 F, CX, CY = 1000.0, 639.5, 359.5
 K = np.array([[F, 0, CX], [0, F, CY], [0, 0, 1.0]])
@@ -203,3 +212,60 @@ def test_torso_refit_rejected_where_the_blocks_do_not_ride() -> None:
     rigid = reconstruct(tracks, cam, height=1.75, options=ReconstructOptions(torso_refit=False))
     assert refit.meta["torso_ride_share"] > 0.1  # the first pass predicted riding blocks
     np.testing.assert_allclose(refit.xyz, rigid.xyz, atol=1e-9, equal_nan=True)
+
+
+def _torso_problem(n: int = 7, seed: int = 3, margin: float = 0.1):  # type: ignore[no-untyped-def]
+    """A small torso problem away from its optimum: turned and leaning frames, blocks off."""
+    rng = np.random.default_rng(seed)
+    model = torso_model(prior_groups(1.75))
+    dims = np.concatenate([dims_from_model(model), [0.01, 0.0, 0.02, 0.03]])
+    basis = np.stack([model_from_dims(d)[IDX] for d in np.eye(dims.size)], axis=-1)
+    k = len(IDX)
+    R_base = _facing_camera()
+    rv = rng.normal(0.0, 0.4, (n, 3))
+    t = np.column_stack([rng.normal(0, 0.2, n), rng.normal(0.3, 0.1, n), rng.normal(4, 0.3, n)])
+    uv = rng.normal([CX, CY], 80.0, (n, k, 2))
+    w = rng.uniform(0.5, 1.0, (n, k))
+    w[rng.random((n, k)) < 0.2] = 0.0
+    prob = TorsoProblem(
+        uv, rng.normal(0.0, 0.05, (n, k, 3)), w, w / 2, (F, CX, CY), basis, float(dims[0]),
+        dims[1:] * 1.05, np.full(dims.size - 1, 0.02), R_base, up_from_pitch(5.0),
+        (0.1, 0.05, 0.1), margin, rng.uniform(0.0, 1.7, n), 900.0 / 30.0, 900.0 / 4.0,
+    )  # fmt: skip
+    x = np.concatenate([dims[1:], np.column_stack([rv, t]).ravel()])
+    return prob, x
+
+
+@pytest.mark.parametrize("margin", [0.1, 1.5])  # 1.5: the facing prior acts in every frame
+def test_torso_fit_jacobian_is_the_derivative_of_its_residuals(margin: float) -> None:
+    prob, x = _torso_problem(margin=margin)
+    J = prob.jacobian(x).toarray()
+    J_fd = approx_derivative(prob.residuals, x, method="3-point", rel_step=1e-7)
+    assert J.shape == J_fd.shape == (prob.residuals(x).size, x.size)
+    # measured: largest difference 2e-5 against entries up to 900
+    assert np.max(np.abs(J - J_fd)) < 1e-6 * np.max(np.abs(J_fd)) + 1e-4
+    face = slice(prob.n_reproj + 2 * prob.n, prob.n_reproj + 3 * prob.n)
+    active = np.count_nonzero(np.any(J_fd[face] != 0, axis=1))
+    assert active == (prob.n if margin > 1.0 else 1)  # measured: 1 of 7 frames at 0.1
+
+
+def test_torso_fit_analytic_and_finite_difference_jacobians_agree() -> None:
+    m = procedural_motion("squat", duration=2.0, seed=2)
+    centre = m.positions[:, 0].mean(axis=0)
+    centre[1] = 0.0
+    cam = CameraSettings.frontal(distance=3.5).build(1280, 720, centre)
+    tracks = simulate_tracks(m, cam, TrackSimulation(seed=0))
+    observed = observed_mask(tracks)
+    xy, _ = fill_gaps(tracks.xy, observed)
+    weight, groups = observed.astype(float), prior_groups(1.75)
+    fits = [
+        fit_torso(xy, weight, cam, groups, 30.0, TorsoSettings(jacobian=j))
+        for j in ("analytic", "finite-difference")
+    ]
+    # measured: 0.02 mm apart, both 0.72 px rms
+    assert np.nanmax(np.abs(fits[0].points - fits[1].points)) < 1e-3
+    assert fits[0].rms_px == pytest.approx(fits[1].rms_px, rel=1e-3)
+    with pytest.raises(ValueError, match="analytic"):
+        fit_torso(
+            xy, observed.astype(float), cam, prior_groups(1.75), 30.0, TorsoSettings(jacobian="x")
+        )

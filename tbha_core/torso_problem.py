@@ -1,0 +1,284 @@
+"""The torso fit's least-squares problem (:func:`tbha_core.torso.fit_torso`): its residuals
+and their exact sparse Jacobian.
+
+Unknowns: the model's dimensions but the spine (which holds the scale), then per frame a
+rotation vector (a rotation applied before ``R_base``) and a translation. Residuals, in order:
+
+1. every torso block's reprojection, across and along the trunk's up in the image (the
+   shoulder and hip-joint blocks ride up and down with the limbs, so they count less along);
+2. the lean from the world's up, forwards-or-backwards and sideways, soft-L1;
+3. the facing prior: the torso turned away while its front blocks are seen;
+4. the dimensions against those read off the upright frames;
+5. the pose's acceleration from frame to frame.
+
+The Jacobian is exact, so that the solver does not spend 27 residual evaluations per
+iteration on differencing (a minute's fit: 2.2 of its 4.6 s). The derivative of a rotation
+vector's matrix uses the left Jacobian of SO(3): R(v + d) = exp([J_l(v) d]x) R(v), so a
+vector a = R(v) b moves by -[a]x J_l(v) d.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial.transform import Rotation
+
+#: Half-length (metres) of the trunk's up drawn from each block to find its image direction.
+UP_STEP_M = 0.05
+
+
+def left_jacobian(rv: np.ndarray) -> np.ndarray:
+    """(F, 3, 3) the left Jacobian of SO(3) at rotation vectors ``rv`` (F, 3)."""
+    th = np.linalg.norm(rv, axis=-1)
+    K = _skew(rv)
+    small = th < 1e-6
+    ts = np.where(small, 1.0, th)
+    a = np.where(small, 0.5 - th**2 / 24.0, (1.0 - np.cos(ts)) / ts**2)
+    b = np.where(small, 1.0 / 6.0 - th**2 / 120.0, (ts - np.sin(ts)) / ts**3)
+    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    out = np.zeros(v.shape + (3,))
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    out[..., 0, 1], out[..., 0, 2] = -z, y
+    out[..., 1, 0], out[..., 1, 2] = z, -x
+    out[..., 2, 0], out[..., 2, 1] = -y, x
+    return out
+
+
+def _projection_jacobian(p: np.ndarray) -> np.ndarray:
+    """(..., 2, 3) d(p_xy / p_z) / dp."""
+    z = np.maximum(p[..., 2], 1e-3)
+    out = np.zeros(p.shape[:-1] + (2, 3))
+    out[..., 0, 0] = out[..., 1, 1] = 1.0 / z
+    out[..., 0, 2] = -p[..., 0] / z**2
+    out[..., 1, 2] = -p[..., 1] / z**2
+    return out
+
+
+def _soft_l1(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """sign(u) sqrt(2 (sqrt(1 + u²) - 1)) and its derivative (1 at 0)."""
+    s = np.sqrt(1.0 + u * u)
+    return np.sign(u) * np.sqrt(2.0 * (s - 1.0)), np.sqrt((s + 1.0) / 2.0) / s
+
+
+class TorsoProblem:
+    """The torso fit's residuals and Jacobian over ``n`` frames and ``k`` torso blocks.
+
+    uv (n, k, 2) px (0 where unseen); blocks (n, k, 3) model-frame block-minus-joint
+    vectors; w_across, w_up (n, k) the blocks' weights (0 where unseen); dims_basis (k, 3,
+    nd + 1) the model's joints' derivative by every dimension (the model is linear in them)
+    with the spine first; spine the held spine; dims_img, sig_dims (nd,) the dimensions'
+    prior; R_base (3, 3); up (3,) the world's up; lean_sigma (forward, back, side);
+    facing_margin and n_front (n,) the facing prior's margin and weights; w_rot, w_lin the
+    accelerations' weights.
+    """
+
+    def __init__(
+        self,
+        uv: np.ndarray,
+        blocks: np.ndarray,
+        w_across: np.ndarray,
+        w_up: np.ndarray,
+        camera: tuple[float, float, float],
+        dims_basis: np.ndarray,
+        spine: float,
+        dims_img: np.ndarray,
+        sig_dims: np.ndarray,
+        R_base: np.ndarray,
+        up: np.ndarray,
+        lean_sigma: tuple[float, float, float],
+        facing_margin: float,
+        n_front: np.ndarray,
+        w_rot: float,
+        w_lin: float,
+    ) -> None:
+        self.uv, self.blocks = uv, blocks
+        self.w_across, self.w_up = w_across, w_up
+        self.f, self.cx, self.cy = camera
+        self.M = dims_basis
+        self.spine = spine
+        self.dims_img, self.sig_dims = dims_img, sig_dims
+        self.R_base, self.up = R_base, up
+        self.lean_sigma = lean_sigma
+        self.facing_margin, self.n_front = facing_margin, n_front
+        self.w_acc = np.array([w_rot] * 3 + [w_lin] * 3)
+        self.n, self.k = uv.shape[:2]
+        self.nd = dims_basis.shape[-1] - 1
+        self.n_var = self.nd + 6 * self.n
+        self._acc = _acceleration_matrix(self.n, self.nd, self.w_acc)
+        self._structure()
+
+    @property
+    def n_reproj(self) -> int:
+        """The number of reprojection residuals (first in the vector)."""
+        return self.n * self.k * 2
+
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(all dimensions with the spine, (n, 3, 3) rotations, (n, 6) poses)."""
+        dims = np.concatenate([[self.spine], x[: self.nd]])
+        poses = x[self.nd :].reshape(self.n, 6)
+        R = Rotation.from_rotvec(poses[:, :3]).as_matrix() @ self.R_base
+        return dims, R, poses
+
+    def _blocks_camera(self, dims: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+        model = self.M @ dims  # (k, 3)
+        return np.einsum("fab,fjb->fja", R, model + self.blocks) + t[:, None]
+
+    def _image_up(self, p: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The trunk's up in the image at every block, unit and raw (n, k, 2)."""
+        a = p + UP_STEP_M * R[:, None, :, 1]
+        raw = a[..., :2] / np.maximum(a[..., 2:3], 1e-3) - p[..., :2] / np.maximum(
+            p[..., 2:3], 1e-3
+        )
+        return raw / (np.linalg.norm(raw, axis=-1, keepdims=True) + 1e-12), raw
+
+    def residuals(self, x: np.ndarray) -> np.ndarray:
+        dims, R, poses = self.unpack(x)
+        p = self._blocks_camera(dims, R, poses[:, 3:])
+        z = np.maximum(p[..., 2], 1e-3)
+        r = np.stack(
+            [self.cx + self.f * p[..., 0] / z - self.uv[..., 0],
+             self.cy + self.f * p[..., 1] / z - self.uv[..., 1]],
+            -1,
+        )  # fmt: skip
+        e, _ = self._image_up(p, R)
+        along = np.sum(r * e, axis=-1)
+        across = r[..., 0] * e[..., 1] - r[..., 1] * e[..., 0]
+        out = [np.stack([across * self.w_across, along * self.w_up], axis=-1).ravel()]
+        out.append(self._lean(R)[0].ravel())
+        out.append(self._facing(R, poses[:, 3:])[0])
+        out.append((x[: self.nd] - self.dims_img) / self.sig_dims)
+        out.append(self._acc @ x)
+        return np.concatenate(out)
+
+    def _lean(self, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 2) lean residuals and their (n, 2, 3) derivative by the frame's rotation
+        vector (times J_l, applied by the caller)."""
+        up, sig = self.up, self.lean_sigma
+        u, w = R[:, :, 1], R[:, :, 2]
+        proj = np.eye(3) - np.outer(up, up)
+        tilt = u @ proj
+        wr = w @ proj
+        L = np.linalg.norm(wr, axis=-1, keepdims=True) + 1e-9
+        wh = wr / L
+        side_dir = np.cross(up, wh)
+        fwd = np.sum(tilt * wh, axis=-1)
+        side = np.sum(tilt * side_dir, axis=-1)
+        s_f = np.where(fwd > 0, 1.0 / sig[0], 1.0 / sig[1])
+        g, dg = _soft_l1(np.column_stack([fwd * s_f, side / sig[2]]))
+        # derivatives by a small rotation d of the frame (before J_l): da = -[a]x d
+        du, dw = -_skew(u), -_skew(w)
+        dtilt = proj @ du
+        dwh = (np.eye(3) - wh[:, :, None] * wh[:, None, :]) @ (proj @ dw) / L[:, :, None]
+        dfwd = np.einsum("fa,fab->fb", wh, dtilt) + np.einsum("fa,fab->fb", tilt, dwh)
+        dside = np.einsum("fa,fab->fb", side_dir, dtilt) + np.einsum(
+            "fa,fab->fb", tilt, _skew(up) @ dwh
+        )
+        d = np.stack([dfwd * s_f[:, None], dside / sig[2]], axis=1) * dg[:, :, None]
+        return g, d
+
+    def _facing(self, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(n,) facing residuals, and their derivatives (n, 3) by a small rotation and by the
+        translation."""
+        w = R[:, :, 2]
+        tn = np.linalg.norm(t, axis=-1, keepdims=True)
+        c = t / tn
+        facing = -np.sum(w * c, axis=-1)
+        scale = self.n_front / 0.1
+        active = self.facing_margin - facing > 0
+        res = scale * np.maximum(0.0, self.facing_margin - facing)
+        # d facing / d rot = -c . (-[w]x) = c . [w]x ; d facing / dt = -(w - (w.c) c) / |t|
+        d_rot = np.einsum("fa,fab->fb", c, _skew(w))
+        d_t = -(w - np.sum(w * c, axis=-1, keepdims=True) * c) / tn
+        g = np.where(active, -scale, 0.0)[:, None]
+        return res, g * d_rot, g * d_t
+
+    def jacobian(self, x: np.ndarray) -> sp.csr_matrix:
+        n, k, nd = self.n, self.k, self.nd
+        dims, R, poses = self.unpack(x)
+        Jl = left_jacobian(poses[:, :3])
+        t = poses[:, 3:]
+        p = self._blocks_camera(dims, R, t)
+        z = np.maximum(p[..., 2], 1e-3)
+        r = np.stack(
+            [self.cx + self.f * p[..., 0] / z - self.uv[..., 0],
+             self.cy + self.f * p[..., 1] / z - self.uv[..., 1]],
+            -1,
+        )  # fmt: skip
+        e, raw = self._image_up(p, R)
+        # dp by (dims but the spine, rotation, translation): (n, k, 3, nd + 6)
+        dp = np.zeros((n, k, 3, nd + 6))
+        dp[..., :nd] = np.einsum("fab,jbd->fjad", R, self.M[..., 1:])
+        dp[..., nd : nd + 3] = -_skew(p - t[:, None]) @ Jl[:, None]
+        dp[..., nd + 3 :] = np.eye(3)
+        du = np.zeros((n, 3, nd + 6))
+        du[..., nd : nd + 3] = -_skew(R[:, :, 1]) @ Jl
+        Jp = _projection_jacobian(p)
+        dr = self.f * (Jp @ dp)  # (n, k, 2, nd + 6)
+        a = p + UP_STEP_M * R[:, None, :, 1]
+        draw = _projection_jacobian(a) @ (dp + UP_STEP_M * du[:, None]) - Jp @ dp
+        norm = np.linalg.norm(raw, axis=-1) + 1e-12
+        de = (np.eye(2) - e[..., :, None] * e[..., None, :]) @ draw / norm[..., None, None]
+        d_along = np.einsum("fja,fjad->fjd", e, dr) + np.einsum("fja,fjad->fjd", r, de)
+        d_across = (
+            dr[..., 0, :] * e[..., 1, None]
+            + r[..., 0, None] * de[..., 1, :]
+            - dr[..., 1, :] * e[..., 0, None]
+            - r[..., 1, None] * de[..., 0, :]
+        )
+        d_rep = np.stack(
+            [d_across * self.w_across[..., None], d_along * self.w_up[..., None]], axis=2
+        )  # (n, k, 2, nd + 6)
+        _, d_lean = self._lean(R)
+        _, f_rot, f_t = self._facing(R, t)
+        d_face = np.concatenate([np.einsum("fa,fab->fb", f_rot, Jl), f_t], axis=1)
+        data = np.concatenate(
+            [d_rep.ravel(), (d_lean @ Jl).ravel(), d_face.ravel(), self._tail]
+        )  # the order of :meth:`_structure`'s entries
+        return sp.csr_matrix((data, self._indices, self._indptr), shape=self._shape)
+
+    def _structure(self) -> None:
+        """The Jacobian's sparsity in CSR order (rows in order, each row's columns
+        ascending), built once; the constant rows' values with it."""
+        n, k, nd = self.n, self.k, self.nd
+        pose_cols = nd + 6 * np.arange(n)[:, None] + np.arange(6)  # (n, 6)
+        rep = np.concatenate([np.broadcast_to(np.arange(nd), (n, nd)), pose_cols], axis=1)
+        acc = self._acc.tocsr()
+        acc.sort_indices()
+        cols = [
+            np.broadcast_to(rep[:, None, None, :], (n, k, 2, nd + 6)).ravel(),  # reprojection
+            np.broadcast_to(pose_cols[:, None, :3], (n, 2, 3)).ravel(),  # lean: rotation
+            pose_cols.ravel(),  # facing: rotation and translation
+            np.arange(nd),  # the dimensions' prior
+            acc.indices,
+        ]
+        per_row = np.concatenate(
+            [
+                np.full(n * k * 2, nd + 6),
+                np.full(2 * n, 3),
+                np.full(n, 6),
+                np.ones(nd, dtype=np.int64),
+                np.diff(acc.indptr),
+            ]
+        )
+        self._indices = np.concatenate(cols).astype(np.int32)
+        self._indptr = np.concatenate([[0], np.cumsum(per_row)]).astype(np.int32)
+        self._tail = np.concatenate([1.0 / self.sig_dims, acc.data])
+        self._shape = (per_row.size, self.n_var)
+
+    def pattern(self, x: np.ndarray) -> sp.csr_matrix:
+        """Which unknowns each residual depends on (for finite differences, to check)."""
+        J = self.jacobian(x)
+        J.data[:] = 1.0
+        return J
+
+
+def _acceleration_matrix(n: int, nd: int, w: np.ndarray) -> sp.csr_matrix:
+    """((n - 2) * 6, nd + 6 n) the poses' weighted second differences (none under 3 frames)."""
+    if n < 3:
+        return sp.csr_matrix((0, nd + 6 * n))
+    second = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n))
+    acc = sp.kron(second, sp.diags(w), format="csr")
+    return sp.hstack([sp.csr_matrix((acc.shape[0], nd)), acc], format="csr")
