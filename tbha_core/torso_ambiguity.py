@@ -149,7 +149,8 @@ def evidence_cost(
     a left/right pair seen, the other not: the seen one must not be the farther.
     """
     w = R[..., :, 2]
-    centre = t / np.linalg.norm(t, axis=-1, keepdims=True)
+    # a frame without a pose has t = 0: it faces nowhere (and costs nothing here)
+    centre = t / np.maximum(np.linalg.norm(t, axis=-1, keepdims=True), 1e-9)
     facing = -np.sum(w * centre, axis=-1)  # > 0: the front faces the camera
     n_front = use[:, list(_FRONT)].sum(axis=1)[:, None]
     cost = n_front * (np.maximum(0.0, s.facing_margin - facing) / 0.1) ** 2
