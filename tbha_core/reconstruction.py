@@ -127,10 +127,6 @@ def stand_in(xy: np.ndarray, never: np.ndarray, j: int) -> np.ndarray:
     if parent < 0 and kids:
         return xy[:, kids].mean(axis=1)
     if parent >= 0 and not never[parent]:
-        if len(kids) == 1:  # where a straight limb would put it: the bones' ratio along
-            k = kids[0]
-            ratio = lengths[j] / max(lengths[j] + lengths[k], 1e-9)
-            return xy[:, parent] + ratio * (xy[:, k] - xy[:, parent])
         if kids:
             return 0.5 * (xy[:, parent] + xy[:, kids].mean(axis=1))
         grand = PARENT[parent]

@@ -395,20 +395,3 @@ def test_a_minute_of_video_reconstructs_whole(march: Motion) -> None:
     log.info("1800 frames: %.1f s in all", pts.meta["seconds"])
     assert pts.n_frames == 1800 and np.all(np.isfinite(pts.xyz[~tracks.missing]))
     assert mpjpe_mm(pts.xyz, m.positions) < 50.0  # measured 38
-
-
-def test_a_never_tracked_middle_joint_stands_in_where_a_straight_limb_puts_it() -> None:
-    from tbha_core.reconstruction import stand_in
-    from tbha_core.skeleton import prior_bone_lengths
-
-    xy = np.zeros((2, N_JOINTS, 2))
-    xy[:, INDEX["r_shoulder"]] = (100.0, 50.0)
-    xy[:, INDEX["r_hand"]] = (100.0, 250.0)
-    never = np.zeros(N_JOINTS, dtype=bool)
-    never[INDEX["r_elbow"]] = True
-    lengths = prior_bone_lengths()
-    upper, fore = lengths[INDEX["r_elbow"]], lengths[INDEX["r_hand"]]
-    # the upper arm is the longer bone: the elbow sits 56 % of the way down, not half-way
-    want = 50.0 + 200.0 * upper / (upper + fore)
-    assert np.allclose(stand_in(xy, never, INDEX["r_elbow"]), [100.0, want])
-    assert want > 150.0 + 5.0
