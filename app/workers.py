@@ -136,13 +136,17 @@ class _Runnable(QRunnable):
 def concat_tracks(a: Tracks2D | None, b: Tracks2D, skip_first: bool) -> Tracks2D:
     """``a`` followed by ``b`` (without its first row if it repeats ``a``'s last frame)."""
     if skip_first:
-        b = Tracks2D(b.frames[1:], b.xy[1:], b.confidence[1:], b.state[1:], b.image_size, b.fps)
+        b = Tracks2D(
+            b.frames[1:], b.xy[1:], b.confidence[1:], b.state[1:], b.image_size, b.fps,
+            area=None if b.area is None else b.area[1:],
+        )
     if a is None:
         return b
+    area = None if a.area is None or b.area is None else np.concatenate([a.area, b.area])
     return Tracks2D(
         np.concatenate([a.frames, b.frames]), np.concatenate([a.xy, b.xy]),
         np.concatenate([a.confidence, b.confidence]), np.concatenate([a.state, b.state]),
-        a.image_size, a.fps,
+        a.image_size, a.fps, area=area,
     )
 
 

@@ -81,6 +81,7 @@ def cached_tracks(name: str, path: Path, method: str) -> Tracks2D:
             xy=t.xy,
             confidence=t.confidence,
             state=t.state,
+            area=t.area if t.area is not None else np.full(t.state.shape, np.nan),
             image_size=np.array(t.image_size),
             fps=np.array(t.fps),
         )
@@ -93,6 +94,7 @@ def cached_tracks(name: str, path: Path, method: str) -> Tracks2D:
             z["state"],
             image_size=(w, h),
             fps=float(z["fps"]),
+            area=z["area"],
         )
 
 

@@ -6,7 +6,10 @@ the two roots meet and both continuations look equally near. Here each limb chai
 shoulder → elbow → hand; hip joint → knee → foot) has ``2 ** k`` root combinations per frame,
 and one dynamic programme (Viterbi) over the clip picks the sequence that minimises the
 joints' acceleration (which tells a limb crossing the image plane from one bouncing off it)
-plus penalties for impossible joint angles (:mod:`tbha_core.limits`).
+plus penalties for impossible joint angles (:mod:`tbha_core.limits`), and, where the
+tracker measured them, the blocks' areas in the image: of the two roots one puts the block
+nearer the camera, and often turned toward it, the other farther and turned away
+(:class:`AreaEvidence`).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import numpy as np
 from tbha_core.limits import balance_costs, limit_violations, posture_costs
 from tbha_core.raysphere import RootCase, ray_sphere
 from tbha_core.skeleton import INDEX
+from tbha_core.surface import block_areas
 
 #: (root joint, joints solved in turn from it)
 CHAINS: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -27,6 +31,107 @@ CHAINS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("r_hip", ("r_knee", "r_foot")),
     ("l_hip", ("l_knee", "l_foot")),
 )
+
+
+#: The limb blocks whose measured area scores the roots: on the limbs beyond the shoulders and
+#: hip joints, each where it and the joints that turn it (the other end of its segment) were
+#: tracked in that frame: a filled-in elbow does not tell which way the hand's block faces.
+_AREA_NEEDS: dict[int, tuple[int, ...]] = {
+    INDEX[f"{s}_{a}"]: tuple(INDEX[f"{s}_{b}"] for b in needs)
+    for s in ("r", "l")
+    for a, needs in (
+        ("elbow", ("elbow", "hand")),
+        ("hand", ("elbow", "hand")),
+        ("knee", ("knee", "foot")),
+        ("foot", ("knee", "foot")),
+    )
+}
+#: The trunk's blocks that calibrate the areas (facing the camera with the trunk; the
+#: shoulder and hip-joint blocks ride on the limbs).
+_AREA_SCALE_JOINTS: tuple[int, ...] = tuple(INDEX[n] for n in ("hip", "chest", "neck"))
+
+
+@dataclass(frozen=True, slots=True)
+class AreaEvidence:
+    """The tracked blocks' areas as evidence for the depth roots.
+
+    area:   (F, 16) measured areas, pixels, NaN where a block was not tracked.
+    height: the actor's stature (the blocks' offsets from the joints scale with it).
+    f:      the focal length, pixels.
+    weight: the cost of a block ``e`` times larger or smaller than predicted.
+    The suit's block size is not known: it is read off the trunk's blocks, whose pose the
+    torso fit gives (:func:`tbha_core.surface.block_areas` predicts the rest from it). The
+    log-ratio is clipped at ``clip`` (a block half hidden by another limb is not evidence of
+    a turn), and ``floor`` (a fraction of the trunk's median block area) keeps a sliver from
+    counting as nothing. Each block's own bias against the model (a thinner limb than the
+    model's, a block partly round its edge) is read off the frames where the roots predict
+    its area within ``sure_ratio`` of each other (at least ``min_sure`` of them).
+    """
+
+    area: np.ndarray
+    height: float
+    f: float
+    weight: float = 20.0
+    clip: float = 1.5
+    floor: float = 0.05
+    sure_ratio: float = 1.1
+    min_sure: int = 10
+
+
+def _area_scale(ev: AreaEvidence, torso: np.ndarray) -> tuple[float, float] | None:
+    """(block side m, floor px) from the trunk's blocks; None if too few were tracked.
+
+    The suit's blocks are all one size: the trunk's (flat), whose pose the torso fit gives,
+    measure it."""
+    idx = list(_AREA_SCALE_JOINTS)
+    meas = ev.area[:, idx]
+    pred = block_areas(np.nan_to_num(torso), ev.height, ev.f, 1.0)[:, idx]  # per m²
+    ok = np.isfinite(meas) & (pred > 0) & np.all(np.isfinite(torso[:, idx]), axis=-1)
+    if ok.sum() < 10:
+        return None
+    side = float(np.sqrt(np.median(meas[ok] / pred[ok])))
+    return side, ev.floor * float(np.median(meas[ok]))
+
+
+def _area_costs(
+    base: np.ndarray,
+    cand: ChainCandidates,
+    joints: tuple[int, ...],
+    ev: AreaEvidence,
+    scale: tuple[float, float],
+) -> np.ndarray:
+    """(F, S) cost of each root combination's predicted block areas against the measured."""
+    n, S = cand.points.shape[:2]
+    cost = np.zeros((n, S))
+    cols = [j for j in joints if j in _AREA_NEEDS]
+    if not cols:
+        return cost
+    side, floor = scale
+    meas = np.where(
+        np.stack([np.all(np.isfinite(ev.area[:, _AREA_NEEDS[j]]), axis=1) for j in cols], 1),
+        ev.area[:, cols],
+        np.nan,
+    )
+    pred = np.empty((S, n, len(cols)))
+    for s in range(S):
+        pose = base.copy()
+        pose[:, list(joints)] = cand.points[:, s]
+        pred[s] = block_areas(pose, ev.height, ev.f, side)[:, cols]
+    # each block's own bias (its limb's girth, its seams) from the frames where the roots
+    # agree on its area, so that only the difference between the roots counts
+    lo, hi = pred.min(axis=0), pred.max(axis=0)
+    sure = np.isfinite(meas) & (lo > 0) & (hi <= ev.sure_ratio * lo)
+    bias = np.ones(len(cols))
+    for c in range(len(cols)):
+        if sure[:, c].sum() >= ev.min_sure:
+            bias[c] = float(np.median(meas[sure[:, c], c] / (0.5 * (lo + hi))[sure[:, c], c]))
+    seen = np.isfinite(meas)
+    for s in range(S):
+        ratio = np.log((np.where(seen, meas, 0.0) + floor) / (bias * pred[s] + floor))
+        cost[:, s] = ev.weight * np.sum(
+            np.where(seen, np.clip(ratio, -ev.clip, ev.clip), 0.0) ** 2, axis=-1
+        )
+    return cost
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,6 +265,7 @@ def resolve_limbs(
     posture_weight: float = 0.0,
     balance_weight: float = 0.0,
     ambiguity_gap_m: float = 0.03,
+    area: AreaEvidence | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Place every limb joint on its ray, choosing roots over the clip.
 
@@ -167,9 +273,11 @@ def resolve_limbs(
     (16,); accel_ms2: typical acceleration of a chain's first and last joint (elbow, hand),
     m/s². Returns ``(points, missed, ambiguous)``: the full pose (F, 16, 3), bool (F, 16)
     where a ray missed its bone sphere, bool (F, 16) where the chosen root was within
-    ``ambiguity_gap_m`` of the other one.
+    ``ambiguity_gap_m`` of the other one. area: the tracked blocks' areas, scored against
+    each root combination's (:class:`AreaEvidence`).
     """
     pts = np.array(torso, dtype=float)
+    scale = _area_scale(area, pts) if area is not None else None
     n = pts.shape[0]
     missed = np.zeros((n, pts.shape[1]), dtype=bool)
     ambiguous = np.zeros_like(missed)
@@ -195,6 +303,8 @@ def resolve_limbs(
             posture_weight,
             balance_weight if len(group) > 1 else 0.0,
         )
+        if area is not None and scale is not None:
+            unary = unary + _area_costs(base, cand, joints, area, scale)
         states = viterbi_second_order(unary, cand.points, np.array(sigma_l))
         pts[:, list(joints)] = cand.points[rows, states]
         missed[:, list(joints)] = cand.missed[rows, states]

@@ -199,7 +199,15 @@ def reconstruct(
             torso_refit=options.torso_refit,
         )
         rob = reconstruct_robust(
-            xy, weight, camera, height, tracks.fps, settings, progress=progress, cancel=cancel
+            xy,
+            weight,
+            camera,
+            height,
+            tracks.fps,
+            settings,
+            progress=progress,
+            cancel=cancel,
+            area=tracks.tracked_area(),
         )
         pc, lengths = rob.points_camera, rob.bone_lengths
         flags[rob.missed] |= np.uint8(PointFlag.BONE_ADJUSTED)

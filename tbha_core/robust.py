@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tbha_core.ambiguity import resolve_limbs
+from tbha_core.ambiguity import AreaEvidence, resolve_limbs
 from tbha_core.bones import (
     BONE_GROUP,
     BONE_GROUP_NAMES,
@@ -66,6 +66,9 @@ class RobustSettings:
     torso_refit, ride_agree_m, ride_far_m, ride_share, ride_max_nfev, ride_rms_ratio: after
     the first pass (with ``surface_passes``), fit the torso again with the shoulder and
     hip-joint blocks placed on the first pass's limbs (:func:`refit_torso`).
+
+    dp_area: the weight of the tracked blocks' areas in the depth programme
+    (:class:`tbha_core.ambiguity.AreaEvidence`); 0 leaves them out.
     """
 
     refine: bool = True
@@ -80,6 +83,7 @@ class RobustSettings:
     dp_posture: float = 2.0
     dp_balance: float = 2.0
     dp_length_scale: float = 0.98
+    dp_area: float = 20.0
     surface_passes: int = 0
     refine_first_pass: bool = False
     torso_refit: bool = True
@@ -115,16 +119,23 @@ def reconstruct_robust(
     *,
     progress: Progress | None = None,
     cancel: CancelToken | None = None,
+    area: np.ndarray | None = None,
 ) -> RobustResult:
     """Reconstruct from gap-filled image points ``xy`` (F, 16, 2) px.
 
     weight (F, 16): the tracker's confidence where observed, 0 where the point was filled in.
+    area (F, 16): the tracked blocks' areas in pixels (NaN where not tracked), or None.
     With ``settings.surface_passes`` > 0, the blocks' offsets from the joint centres are
     predicted from the result (:mod:`tbha_core.surface`), the image points moved onto the
     joints, and the reconstruction run again, that many times.
     """
     uv = np.array(xy, dtype=float)
     ride_share = float("nan")
+    evidence = (
+        AreaEvidence(np.asarray(area, dtype=float), height, camera.f, settings.dp_area)
+        if area is not None and settings.dp_area > 0
+        else None
+    )
     report(progress, 0, 4, "reconstruction: torso model and pose")
     # the torso's blocks are modelled by the torso fit itself and the surface passes move only
     # the limbs' and the head's; the torso is fitted again only where its limbs carried the
@@ -143,6 +154,7 @@ def reconstruct_robust(
             settings.refine_first_pass,
             progress=progress,
             cancel=cancel,
+            area=evidence,
         )
         if settings.torso_refit:
             fit, ride_share = refit_torso(
@@ -151,7 +163,17 @@ def reconstruct_robust(
         offsets = block_offsets(first.points_camera, height)
         uv = joint_pixels(xy, first.points_camera, offsets, camera)
     res = _reconstruct_once(
-        uv, weight, camera, height, fps, settings, fit, True, progress=progress, cancel=cancel
+        uv,
+        weight,
+        camera,
+        height,
+        fps,
+        settings,
+        fit,
+        True,
+        progress=progress,
+        cancel=cancel,
+        area=evidence,
     )
     res.report["surface_passes"] = settings.surface_passes
     res.report["torso_ride_share"] = ride_share
@@ -171,6 +193,7 @@ def _reconstruct_once(
     *,
     progress: Progress | None,
     cancel: CancelToken | None,
+    area: AreaEvidence | None = None,
 ) -> RobustResult:
     observed = weight > 0
     prior = prior_groups(height)
@@ -199,6 +222,7 @@ def _reconstruct_once(
         sigma_limit=settings.dp_sigma_limit,
         posture_weight=settings.dp_posture,
         balance_weight=settings.dp_balance,
+        area=area,
     )
     f = camera.f
     rep: dict[str, object] = {

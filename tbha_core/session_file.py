@@ -9,7 +9,7 @@ UTF-8 JSON, human-readable, one frame per line in the arrays::
      "corrections": {"57": {"l_hand": [x, y]}, ...},
      "settings": {"height": 1.75, "focal_mm": null, ..., "tracker": {...}},
      "tracks": {"frames": [...], "x": [[16 values]...], "y": ..., "confidence": ...,
-                "state": ["tttmtt...", ...]} | null,
+                "state": ["tttmtt...", ...], "area": [[16 values]...]} | null,
      "points": {"frames": [...], "xyz": ..., "flags": ..., "confidence": ...,
                 "bone_lengths": [...], ...} | null,
      "points_stale": false, "camera": {...} | null,
@@ -30,7 +30,9 @@ version under ``tests/data/sessions/`` (the tests load every file there).
 * Version 2: the 3D points keep each joint's confidence (``"points": {"confidence": [[16
   values in 0..1] per frame]}``, :attr:`Points3D.confidence`). A version-1 file had none:
   :func:`tbha_core.session_steps.v1_to_v2` gives it the confidence its reconstruction
-  had computed.
+  had computed. The tracks' ``"area"`` (each tracked block's area in pixels,
+  :attr:`Tracks2D.area`) is optional within version 2: a file without it reads as tracks
+  whose areas are unknown, and a reader that does not know it passes it by.
 
 The decoders here check every value they take (type, range, shape) and raise ``ValueError``
 with a short, one-line reason; :meth:`tbha_core.session.Session.from_dict` prefixes the file
@@ -344,7 +346,7 @@ def corrections_from_dict(d: Any, n_frames: int) -> Corrections:
 
 def tracks_to_dict(t: Tracks2D) -> dict[str, Any]:
     states = ["".join(STATE_LETTER[JointState(int(s))] for s in row) for row in t.state]
-    return {
+    out: dict[str, Any] = {
         "joints": list(JOINTS),
         "image_size": [int(v) for v in t.image_size],
         "fps": t.fps,
@@ -355,6 +357,9 @@ def tracks_to_dict(t: Tracks2D) -> dict[str, Any]:
         "confidence": [[float(v) for v in row] for row in t.confidence],
         "state": states,
     }
+    if t.area is not None:
+        out["area"] = [[_num(round(float(v), 1)) for v in row] for row in t.area]
+    return out
 
 
 def _frames(v: Any, n_frames: int, what: str) -> np.ndarray:
@@ -393,7 +398,12 @@ def tracks_from_dict(d: Any, n_frames: int = 0) -> Tracks2D:
     w, h = seq(d.get("image_size", (0, 0)), "image_size", 2)
     size = (integer(w, "image width", 0), integer(h, "image height", 0))
     fps = real(d.get("fps", 30.0), "tracks fps", positive=True)
-    return Tracks2D(frames, np.stack([x, y], axis=-1), conf, state, size, fps)
+    area = None
+    if d.get("area") is not None:
+        area = _rows(d["area"], n, N_JOINTS, "area")
+        if np.any(area < 0):
+            raise ValueError("area must not be negative")
+    return Tracks2D(frames, np.stack([x, y], axis=-1), conf, state, size, fps, area=area)
 
 
 def show_corrections(tracks: Tracks2D, corrections: Corrections) -> Tracks2D:

@@ -112,7 +112,12 @@ def _elbow_turn(p: np.ndarray, side: str, axis: np.ndarray, front: np.ndarray) -
     lateral = _perp(cross, axis)
     flat = np.linalg.norm(lateral, axis=-1, keepdims=True) < 1e-6  # a straight arm: no plane
     lateral = _unit(np.where(flat, _perp(outward, axis), lateral))
-    lateral *= np.where(np.sum(lateral * outward, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    # the outside of the arm; where the bend's plane holds the shoulders' line (a wave's
+    # forearm raised beside the head) both sides are as far out, and the block is taken on
+    # the front, where the suit shows it: a block on the back is not seen to be measured
+    out_score = np.sum(lateral * _unit(outward), axis=-1, keepdims=True)
+    out_score = out_score + 0.3 * np.sum(lateral * front, axis=-1, keepdims=True)
+    lateral *= np.where(out_score < 0, -1.0, 1.0)
     w = np.minimum(1.0, bend / np.radians(ELBOW_TURN_DEG))[:, None]
     turned = (1.0 - w) * front + w * lateral
     ok = np.linalg.norm(turned, axis=-1, keepdims=True) > 1e-9
@@ -125,10 +130,76 @@ def block_offsets(
     """Predicted block-minus-joint vectors (F, 16, 3), metres, of poses ``points`` (F, 16, 3)
     in any frame (the camera's for the head, whose hair in view turns toward it); zero for
     joints not in ``joints`` (None: all)."""
+    return _surface(points, height, joints)[0]
+
+
+def block_areas(points: np.ndarray, height: float, f: float, side: float) -> np.ndarray:
+    """(F, 16) each block's predicted area in the image, pixels, of camera-frame poses
+    ``points``, for square blocks of ``side`` metres: turned by its normal
+    (:func:`block_offsets`' directions) and seen at its distance.
+
+    A block's image grows with the inverse square of its distance and shrinks as it turns
+    away, so its measured area tells a limb raised toward the camera from one raised away,
+    the two depth roots that look alike (the head's hair is not a square: its entry is
+    meaningless). The trunk's blocks are taken as flat (the visible share is the cosine of
+    the turn); a limb's is sewn round the limb (radius r, the surface depth): along the limb
+    it is foreshortened by the limb's slant to the line of sight, across it shows the part
+    of its arc (angle ``side / r``) that faces the camera, so that a block turned edge-on
+    still shows a third of itself (a wrist's at 90°) and one turned fully away none.
+
+    The blocks turn up smoothly here as a limb points forward (``_surface``'s ``smooth``),
+    as the rendered suit's do, while :func:`block_offsets` keeps the switch: the smooth turn
+    in the offsets too moved the suite's 3D by nothing and took a minute-long squat on
+    projected truth from 49 to 95 mm; in the areas it took the 38 rendered cases from 66.2 to
+    65.1 mm (the squat from 20° above 140 -> 120 mm).
+    """
+    off, normal, axis = _surface(points, height, None, smooth=True)
+    b = np.asarray(points, dtype=float) + off
+    dist = np.linalg.norm(b, axis=-1, keepdims=True)
+    view = -b / np.maximum(dist, 1e-9)  # toward the camera
+    flat = np.maximum(0.0, np.sum(normal * view, axis=-1)) * side * side
+    # limbs: the view split along the limb's axis and across it
+    along = np.sum(view * axis, axis=-1, keepdims=True)
+    across = view - along * axis
+    slant = np.linalg.norm(across, axis=-1)  # sine of the view's angle to the axis
+    theta = np.arccos(
+        np.clip(np.sum(normal * across, axis=-1) / np.maximum(slant, 1e-9), -1.0, 1.0)
+    )
+    r = np.array([_limb_radius(name) for name in JOINTS]) * height
+    half = 0.5 * side / np.where(r > 0, r, 1.0)  # half the block's arc, radians
+    hi = np.minimum(half, theta + 0.5 * np.pi) - theta  # the arc's part facing the camera
+    lo = np.maximum(-half, theta - 0.5 * np.pi) - theta
+    chord = np.where(hi > lo, r * (np.sin(hi) - np.sin(lo)), 0.0)
+    wrapped = side * slant * chord
+    area = np.where(r > 0, wrapped, flat)
+    z = np.maximum(b[..., 2], 1e-3)
+    return area * f * f * dist[..., 0] / z**3
+
+
+def _limb_radius(name: str) -> float:
+    """The limb's radius (fraction of stature) a limb block is sewn round; 0 on the trunk."""
+    if "_" not in name:
+        return 0.0
+    part = name.split("_")[1]
+    return SURFACE_DEPTH["hip_joint" if part == "hip" else part]
+
+
+def _surface(
+    points: np.ndarray, height: float, joints: tuple[str, ...] | None, smooth: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Block offsets (F, 16, 3) (zero outside ``joints``), every block's unit normal, and the
+    limb blocks' limb axes (zero on the trunk).
+
+    A limb block faces the body's front made perpendicular to the limb, and up when the limb
+    itself points forward: switched there (< 0.3 of the front left), or with ``smooth``
+    blended in as the limb turns forward (from 0.6), as the suit's blocks turn.
+    """
     p = np.asarray(points, dtype=float)
     up = _unit(p[:, INDEX["neck"]] - p[:, INDEX["hip"]])
     fwd = {"upper": _unit(chest_forward(p)), "pelvis": _unit(pelvis_forward(p))}
     out = np.zeros_like(p)
+    normals = np.zeros_like(p)
+    axes = np.zeros_like(p)
     for j, name in enumerate(JOINTS):
         if name in ("hip", "chest", "neck"):
             n = fwd["pelvis"] if name == "hip" else fwd["upper"]
@@ -145,17 +216,23 @@ def block_offsets(
             axis = _unit(axis)
             front = fwd["upper"] if part in ("shoulder", "elbow", "hand") else fwd["pelvis"]
             n = _perp(front, axis)
-            pointing = np.linalg.norm(n, axis=-1, keepdims=True) < 0.3  # limb points forward
-            n = _unit(np.where(pointing, _perp(up, axis), n))
+            if smooth:
+                w = np.maximum(0.0, 0.6 - np.linalg.norm(n, axis=-1, keepdims=True))
+                n = _unit(n + 2.0 * w * _perp(up, axis))
+            else:
+                pointing = np.linalg.norm(n, axis=-1, keepdims=True) < 0.3  # limb points forward
+                n = _unit(np.where(pointing, _perp(up, axis), n))
             if part == "elbow":
                 n = _elbow_turn(p, side, axis, n)
             depth = SURFACE_DEPTH["hip_joint" if part == "hip" else part]
-            if part == "foot":  # up the shin (axis: knee to foot) before the surface
-                n = n * depth - axis * FOOT_BLOCK_RISE
-                depth = 1.0
+            axes[:, j] = axis
+        normals[:, j] = n
+        if name.endswith("foot"):  # up the shin (axis: knee to foot) before the surface
+            n = n * depth - axis * FOOT_BLOCK_RISE
+            depth = 1.0
         if joints is None or name in joints:
             out[:, j] = depth * height * n
-    return out
+    return out, normals, axes
 
 
 def joint_pixels(

@@ -65,18 +65,19 @@ def repair_swaps(tracks: Tracks2D, pairs: list[tuple[int, int]]) -> tuple[Tracks
         return tracks, []
     states = _best_states(tracks.xy, tracks.state, pairs)  # (F, pairs) bool
     xy, conf, state = tracks.xy.copy(), tracks.confidence.copy(), tracks.state.copy()
+    area = None if tracks.area is None else tracks.area.copy()
     found: list[Swap] = []
     for k, (a, b) in enumerate(pairs):
         for first, last in _runs(states[:, k]):
             sl = slice(first, last + 1)
-            for arr in (xy, conf, state):
+            for arr in (xy, conf, state) if area is None else (xy, conf, state, area):
                 arr[sl, [a, b]] = arr[sl, [b, a]]
             found.append(Swap(a, b, first, last))
     for sw in found:
         log.info("undid an identity swap: %s", sw)
     if not found:
         return tracks, []
-    return replace(tracks, xy=xy, confidence=conf, state=state), found
+    return replace(tracks, xy=xy, confidence=conf, state=state, area=area), found
 
 
 def _bone_limits(xy: np.ndarray) -> np.ndarray:

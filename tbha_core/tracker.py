@@ -94,6 +94,8 @@ class Tracker:
         self.pos = np.array(first.xy, dtype=float)
         self.vel = np.zeros((N_JOINTS, 2))
         self.size = np.where(np.isfinite(first.sizes), first.sizes, self.block)
+        #: The area (pixels) of each block accepted in the last frame, NaN where none was.
+        self.last_area = np.full(N_JOINTS, np.nan)
         # How far each block's last region reached left, up, right and down of its centre.
         self.extent = np.full((N_JOINTS, 4), np.nan)
         self.lost = np.where(np.all(np.isfinite(self.pos), axis=1), 0, 1000).astype(int)
@@ -135,7 +137,9 @@ class Tracker:
 
     # -- one frame ---------------------------------------------------------------------
     def step(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Track one frame; returns xy (16, 2) with NaN for missing and confidence (16,)."""
+        """Track one frame; returns xy (16, 2) with NaN for missing and confidence (16,).
+        The blocks' areas are left in :attr:`last_area`."""
+        self.last_area = np.full(N_JOINTS, np.nan)
         if self.options.method == "paper":
             return self._step_paper(image)
         xy = np.full((N_JOINTS, 2), np.nan)
@@ -509,6 +513,7 @@ class Tracker:
     def _accept(self, j: int, blk: Block, xy: np.ndarray, conf: np.ndarray) -> None:
         """Joint ``j`` is at block ``blk`` this frame."""
         xy[j] = blk.centre
+        self.last_area[j] = blk.area
         area_ratio = blk.area / max(self.size[j] ** 2, 1.0)
         conf[j] = min(1.0, max(0.05, 1.25 * min(area_ratio, 1.0 / max(area_ratio, 1e-6))))
         if blk.merged:

@@ -211,6 +211,7 @@ def _run_frames(
     out_xy = np.full((len(frames), N_JOINTS, 2), np.nan)
     out_c = np.zeros((len(frames), N_JOINTS))
     out_s = np.full((len(frames), N_JOINTS), JointState.MISSING, dtype=np.uint8)
+    out_a = np.full((len(frames), N_JOINTS), np.nan)
     rejoined_at = None
     agree = 0
     done = 0
@@ -225,6 +226,7 @@ def _run_frames(
                 conf = np.where(np.all(np.isfinite(xy), axis=1), 1.0, 0.0)
             else:
                 xy, conf = tracker.step(image)
+                out_a[i] = tracker.last_area
             state = np.where(
                 np.all(np.isfinite(xy), axis=1), JointState.TRACKED, JointState.MISSING
             )
@@ -250,14 +252,18 @@ def _run_frames(
             if done % 10 == 0 or done == total:
                 report(progress, done, total, "tracking")
     except Cancelled as exc:
-        partial = _finish(frames[:done], out_xy[:done], out_c[:done], out_s[:done], video, options)
+        partial = _finish(
+            frames[:done], out_xy[:done], out_c[:done], out_s[:done], out_a[:done], video, options
+        )
         exc.partial = partial  # type: ignore[attr-defined]
         raise
     if done < total and rejoined_at is None:
         log.warning(
             "the video ended at frame %d, before the %d frames asked for", start + done, total
         )
-    tracks = _finish(frames[:done], out_xy[:done], out_c[:done], out_s[:done], video, options)
+    tracks = _finish(
+        frames[:done], out_xy[:done], out_c[:done], out_s[:done], out_a[:done], video, options
+    )
     report(progress, total, total, "tracking")
     return tracks
 
@@ -279,10 +285,13 @@ def _finish(
     xy: np.ndarray,
     conf: np.ndarray,
     state: np.ndarray,
+    area: np.ndarray,
     video: FrameSource,
     options: TrackerOptions,
 ) -> Tracks2D:
-    tracks = Tracks2D(frames, xy, conf, state, (video.width, video.height), float(video.fps))
+    tracks = Tracks2D(
+        frames, xy, conf, state, (video.width, video.height), float(video.fps), area=area
+    )
     if options.fill_gaps > 0:
         tracks = fill_gaps(tracks, options.fill_gaps)
     return tracks
@@ -347,4 +356,8 @@ def retrack(
     out_xy, out_c, out_s = tracks.xy.copy(), tracks.confidence.copy(), tracks.state.copy()
     rows = np.searchsorted(tracks.frames, new.frames)
     out_xy[rows], out_c[rows], out_s[rows] = new.xy, new.confidence, new.state
-    return replace(tracks, xy=out_xy, confidence=out_c, state=out_s)
+    area = None
+    if tracks.area is not None and new.area is not None:
+        area = tracks.area.copy()
+        area[rows] = new.area
+    return replace(tracks, xy=out_xy, confidence=out_c, state=out_s, area=area)

@@ -56,6 +56,11 @@ class Tracks2D:
     state:      (F, 16) uint8, values of :class:`JointState`.
     image_size: (width, height) pixels of the video.
     fps:        frames per second of the video.
+    area:       (F, 16) float64 or None: the tracked block's area in the image, pixels (its
+                summed colour membership), NaN where the tracker did not measure one; it
+                holds only where the state is TRACKED. None when not known at all (tracks
+                read from a CSV file). The reconstruction reads the blocks' depth and turn
+                from it (:mod:`tbha_core.surface`).
     """
 
     frames: np.ndarray
@@ -65,6 +70,7 @@ class Tracks2D:
     image_size: tuple[int, int] = (0, 0)
     fps: float = 30.0
     meta: dict[str, object] = field(default_factory=dict, compare=False)
+    area: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         frames = np.asarray(self.frames, dtype=np.int64)
@@ -86,6 +92,17 @@ class Tracks2D:
         for name, arr in (("frames", frames), ("xy", xy), ("confidence", conf), ("state", state)):
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        if self.area is not None:
+            area = np.asarray(self.area, dtype=np.float64)
+            _check_shape("area", area, (n, N_JOINTS))
+            area.setflags(write=False)
+            object.__setattr__(self, "area", area)
+
+    def tracked_area(self) -> np.ndarray | None:
+        """(F, 16) block areas where the state is TRACKED, NaN elsewhere; None if unknown."""
+        if self.area is None:
+            return None
+        return np.where(self.state == JointState.TRACKED, self.area, np.nan)
 
     @property
     def n_frames(self) -> int:
@@ -127,7 +144,7 @@ class Tracks2D:
         new_xy, new_c, new_s = self.xy.copy(), self.confidence.copy(), self.state.copy()
         new_xy[rows], new_c[rows], new_s[rows] = xy, confidence, state
         return Tracks2D(
-            self.frames, new_xy, new_c, new_s, self.image_size, self.fps, dict(self.meta)
+            self.frames, new_xy, new_c, new_s, self.image_size, self.fps, dict(self.meta), self.area
         )
 
     def with_joint(
@@ -151,7 +168,7 @@ class Tracks2D:
             new_c[r, j] = confidence
             new_s[r, j] = state
         return Tracks2D(
-            self.frames, new_xy, new_c, new_s, self.image_size, self.fps, dict(self.meta)
+            self.frames, new_xy, new_c, new_s, self.image_size, self.fps, dict(self.meta), self.area
         )
 
 
