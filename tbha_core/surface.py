@@ -22,6 +22,9 @@ and 57 to 20 mm (wave). The foot block sits up the shin (:data:`FOOT_BLOCK_RISE`
 elbow's turns outward as the arm bends (:data:`ELBOW_TURN_DEG`): predicted from the true pose,
 the feet blocks then project 1.3 px from the rendered ones instead of 8 (walk), the elbows
 0.4-0.7 px instead of 3-11 (walk, boxing); the suite's 3D mean moved 67.7 -> 67.5 mm.
+
+The same model predicts each block's area in the image (:func:`block_areas`), which the
+depth programme weighs against the tracker's measurement (:mod:`tbha_core.ambiguity`).
 """
 
 from __future__ import annotations
