@@ -142,8 +142,9 @@ def reconstruct_robust(
     # shoulder and hip-joint blocks off the rigid model
     fit = fit_torso(xy, weight, camera, prior_groups(height), fps, settings.torso_settings, height)
     check(cancel)
-    for _ in range(settings.surface_passes):
-        first = _reconstruct_once(
+
+    def once(uv: np.ndarray, fit: TorsoFit, refine: bool) -> RobustResult:
+        return _reconstruct_once(
             uv,
             weight,
             camera,
@@ -151,30 +152,21 @@ def reconstruct_robust(
             fps,
             settings,
             fit,
-            settings.refine_first_pass,
+            refine,
             progress=progress,
             cancel=cancel,
             area=evidence,
         )
+
+    for _ in range(settings.surface_passes):
+        first = once(uv, fit, settings.refine_first_pass)
         if settings.torso_refit:
             fit, ride_share = refit_torso(
                 fit, first.points_camera, xy, weight, height, fps, camera, settings
             )
         offsets = block_offsets(first.points_camera, height)
         uv = joint_pixels(xy, first.points_camera, offsets, camera)
-    res = _reconstruct_once(
-        uv,
-        weight,
-        camera,
-        height,
-        fps,
-        settings,
-        fit,
-        True,
-        progress=progress,
-        cancel=cancel,
-        area=evidence,
-    )
+    res = once(uv, fit, True)
     res.report["surface_passes"] = settings.surface_passes
     res.report["torso_ride_share"] = ride_share
     report(progress, 4, 4, "reconstruction: done")

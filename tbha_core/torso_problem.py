@@ -134,7 +134,11 @@ class TorsoProblem:
         )
         return raw / (np.linalg.norm(raw, axis=-1, keepdims=True) + 1e-12), raw
 
-    def residuals(self, x: np.ndarray) -> np.ndarray:
+    def _reprojection(
+        self, x: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(rotations, poses, camera-frame blocks p, pixel residuals r, image up e and its
+        raw length) of the unknowns ``x``."""
         dims, R, poses = self.unpack(x)
         p = self._blocks_camera(dims, R, poses[:, 3:])
         z = np.maximum(p[..., 2], 1e-3)
@@ -143,7 +147,11 @@ class TorsoProblem:
              self.cy + self.f * p[..., 1] / z - self.uv[..., 1]],
             -1,
         )  # fmt: skip
-        e, _ = self._image_up(p, R)
+        e, raw = self._image_up(p, R)
+        return R, poses, p, r, e, raw
+
+    def residuals(self, x: np.ndarray) -> np.ndarray:
+        R, poses, _, r, e, _ = self._reprojection(x)
         along = np.sum(r * e, axis=-1)
         across = r[..., 0] * e[..., 1] - r[..., 1] * e[..., 0]
         out = [np.stack([across * self.w_across, along * self.w_up], axis=-1).ravel()]
@@ -197,17 +205,9 @@ class TorsoProblem:
 
     def jacobian(self, x: np.ndarray) -> sp.csr_matrix:
         n, k, nd = self.n, self.k, self.nd
-        dims, R, poses = self.unpack(x)
+        R, poses, p, r, e, raw = self._reprojection(x)
         Jl = left_jacobian(poses[:, :3])
         t = poses[:, 3:]
-        p = self._blocks_camera(dims, R, t)
-        z = np.maximum(p[..., 2], 1e-3)
-        r = np.stack(
-            [self.cx + self.f * p[..., 0] / z - self.uv[..., 0],
-             self.cy + self.f * p[..., 1] / z - self.uv[..., 1]],
-            -1,
-        )  # fmt: skip
-        e, raw = self._image_up(p, R)
         # dp by (dims but the spine, rotation, translation): (n, k, 3, nd + 6)
         dp = np.zeros((n, k, 3, nd + 6))
         dp[..., :nd] = np.einsum("fab,jbd->fjad", R, self.M[..., 1:])
