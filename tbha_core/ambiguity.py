@@ -71,7 +71,7 @@ class AreaEvidence:
     area: np.ndarray
     height: float
     f: float
-    weight: float = 20.0
+    weight: float
     clip: float = 1.5
     floor: float = 0.05
     sure_ratio: float = 1.1
