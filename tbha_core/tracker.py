@@ -4,7 +4,8 @@
 new frame, finds each block near its prediction: first in a small window just around its last
 region, then, for a colour not found whole there, in the full window where candidates are
 given out by an assignment; a lost block is searched within reach of its tracked ancestor,
-shrunk first when that window is large. :mod:`tbha_core.tracking` runs it over a clip.
+shrunk first when that window is large, and once lost for long only on one frame in three.
+:mod:`tbha_core.tracking` runs it over a clip.
 """
 
 from __future__ import annotations
@@ -48,6 +49,11 @@ _TORSO_BLOCKS = (INDEX["chest"], INDEX["hip"], INDEX["neck"])
 _PRIOR_TORSO = float(np.linalg.norm(rest_pose(1.0)[_NECK] - rest_pose(1.0)[_HIP]))
 #: After this many frames lost, a block is looked for within reach of its tracked ancestor.
 _STALE = 5
+#: A block lost for more than this many frames (hidden behind the body, turned away) is
+#: looked for on one frame in ``_RESTING_EVERY``, its joints taking turns: its search is
+#: the widest of all, and it is taken back at most that many frames late.
+_RESTING = 10
+_RESTING_EVERY = 3
 #: A candidate more than this many times a block's side is not one block.
 _OVERSIZE = 2.2
 #: A candidate more than this many times a block's side is cut apart where it can be.
@@ -99,6 +105,7 @@ class Tracker:
         # How far each block's last region reached left, up, right and down of its centre.
         self.extent = np.full((N_JOINTS, 4), np.nan)
         self.lost = np.where(np.all(np.isfinite(self.pos), axis=1), 0, 1000).astype(int)
+        self.n_steps = 0
         self.bone_px = self._bone_px(self.pos, np.full(N_JOINTS, np.nan))
         self.min_px = max(4, int(round(6 * (self.height / 720.0) ** 2)))
         self._forms: dict[str, np.ndarray] = {}  # each colour's linear_forms, until it adapts
@@ -145,6 +152,12 @@ class Tracker:
         xy = np.full((N_JOINTS, 2), np.nan)
         conf = np.zeros(N_JOINTS)
         pred = self.pos + self.vel
+        self.n_steps += 1
+        # Each colour's joints looked for this frame (a long-lost one rests on most frames).
+        resting = (self.lost > _RESTING) & (
+            (np.arange(N_JOINTS) + self.n_steps) % _RESTING_EVERY != 0
+        )
+        live = {c: tuple(j for j in idx if not resting[j]) for c, idx in self.colour_idx.items()}
         # Two stages. First a small window around each block's prediction; a colour whose
         # blocks all sit well inside their small windows, one each and of their size, is done
         # (the usual frame: 94 % of the colours, with a third of the pixels). Any other colour
@@ -152,27 +165,28 @@ class Tracker:
         # rules decide; both stages give the same centre for a block found whole.
         near = self._near_windows(pred)
         settled: dict[str, list[tuple[int, int, int, int]]] = {}
-        for colour, idx in self.colour_idx.items():
+        for colour, idx in live.items():
             small = [w for w in (near[j] for j in idx) if w is not None]
-            if len(small) == len(idx):
+            if idx and len(small) == len(idx):
                 settled[colour] = small
         found = self._search(image, {c: _merge_rects(w) for c, w in settled.items()}, pred)
         wide = []
-        for colour, idx in self.colour_idx.items():
+        for colour, idx in live.items():
             blocks = found.get(colour)
             own = None if blocks is None else self._settled(idx, settled[colour], blocks)
             if own is None:
-                wide.append(colour)
+                if idx:
+                    wide.append(colour)
                 continue
             for j, blk in zip(idx, own, strict=True):
                 self._accept(j, blk, xy, conf)
         if wide:
             windows = self._windows(pred)
-            wins = {c: [windows[j] for j in self.colour_idx[c]] for c in wide}
+            wins = {c: [windows[j] for j in live[c]] for c in wide}
             rects = {c: _merge_rects([w for w in ws if w is not None]) for c, ws in wins.items()}
             for colour, blocks in self._search(image, rects, pred).items():
                 if blocks:
-                    self._assign(self.colour_idx[colour], pred, wins[colour], blocks, xy, conf)
+                    self._assign(live[colour], pred, wins[colour], blocks, xy, conf)
         self._update(xy, pred)
         return xy, conf
 

@@ -126,6 +126,24 @@ def test_hidden_block_is_missing_then_reacquired_and_gap_filled() -> None:
     assert np.all(fill_gaps(tracks, 3).state[10:14, j] == JointState.MISSING)
 
 
+def test_long_hidden_block_is_taken_back_within_its_resting_period() -> None:
+    # Hidden for 20 frames, the hand is looked for on one frame in three only (the widest
+    # search of all); it must still come back at most two frames late, and its same-coloured
+    # partner (the right foot) must be tracked on every frame meanwhile.
+    from tbha_core.tracker import _RESTING, _RESTING_EVERY
+
+    truth = moving_positions(40)
+    hidden = {i: ("r_hand",) for i in range(5, 25)}
+    tracks = track(FakeVideo(truth, hidden=hidden), SimpleSuit())
+    j, foot = INDEX["r_hand"], INDEX["r_foot"]
+    assert 20 > _RESTING + _RESTING_EVERY
+    back = 25 + _RESTING_EVERY - 1
+    assert np.all(tracks.state[back:, j] == JointState.TRACKED)
+    assert np.linalg.norm(tracks.xy[back:, j] - truth[back:, j], axis=1).max() < 1.0
+    assert np.all(tracks.state[:, foot] == JointState.TRACKED)
+    assert np.linalg.norm(tracks.xy[:, foot] - truth[:, foot], axis=1).max() < 1.0
+
+
 def test_same_coloured_blocks_crossing_keep_their_identity() -> None:
     # r_hand (orange) sweeps down past r_foot (orange)'s column while the foot moves up.
     n = 40
