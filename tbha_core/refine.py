@@ -9,6 +9,11 @@ divided by its standard deviation:
 - the joints' acceleration (second difference over frames), which fills gaps and smooths the
   depth that one camera sees badly;
 - the joint limits of :mod:`tbha_core.limits`;
+- where an elbow has gone unseen for long (its block turned away: the arm held bent, as in a
+  guard), the shoulder-to-hand distance near that of a right-angled elbow; nothing else in
+  the clip says how far the hand reaches toward the camera there, and the straight arm that
+  the depth roots give without the elbow was the worst guess (a guard's hands 0.26 m too
+  near the camera);
 - weak priors: bone lengths near their initial estimate, the focal length near the
   calibration's; and one gauge: the skeleton's span equals the one the user's height gives
   (with one camera, scaling everything about the camera centre changes no pixel).
@@ -40,7 +45,7 @@ from tbha_core.bones import (
 )
 from tbha_core.limits import LIMIT_JOINTS, N_LIMITS, limit_violations
 from tbha_core.lsq import data_only_loss
-from tbha_core.skeleton import BONES, N_JOINTS
+from tbha_core.skeleton import BONES, INDEX, N_JOINTS
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +63,8 @@ _RIGID_GID = np.array(RIGID_GROUP)
 #: Extremities accelerate more than the torso (m/s²).
 _LIMB_JOINTS = ("head", "r_elbow", "l_elbow", "r_knee", "l_knee")
 _END_JOINTS = ("r_hand", "l_hand", "r_foot", "l_foot")
+#: (shoulder, elbow, hand) of the right and left arm, for the reach of an unseen elbow.
+_ARMS = tuple(tuple(INDEX[f"{side}_{j}"] for j in ("shoulder", "elbow", "hand")) for side in "rl")
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,6 +78,8 @@ class RefineSettings:
     sigma_limit:    joint-limit violation (dimensionless, see limits).
     prior_rel:      bone lengths against their initial estimate (relative).
     focal_prior_rel: focal length against the calibration's (relative).
+    sigma_reach_m:  shoulder-to-hand distance of an arm whose elbow is unseen, against that of
+                    an elbow bent by ``unseen_flexion_deg`` (metres); 0 leaves it out.
     loss, f_scale:  robust loss of ``least_squares`` and its scale (in standard deviations).
     max_nfev:       iteration limit.
     jacobian:       ``"analytic"`` (sparse, exact) or ``"finite-difference"`` (scipy's sparse
@@ -84,6 +93,8 @@ class RefineSettings:
     sigma_limit: float = 0.05
     prior_rel: float = 0.05
     focal_prior_rel: float = 0.15
+    sigma_reach_m: float = 0.05
+    unseen_flexion_deg: float = 90.0
     loss: str = "huber"
     f_scale: float = 3.0
     max_nfev: int = 20
@@ -124,6 +135,7 @@ class _Problem:
         span0: float,
         settings: RefineSettings,
         refine_focal: bool,
+        reach: np.ndarray | None = None,
     ) -> None:
         self.n = uv.shape[0]
         self.s = settings
@@ -135,11 +147,18 @@ class _Problem:
         self.obs_uv = uv[self.obs_f, self.obs_j]
         self.obs_w = np.sqrt(weight[self.obs_f, self.obs_j]) / settings.sigma_px
         acc = np.full(N_JOINTS, settings.accel_ms2[0])
-        from tbha_core.skeleton import INDEX
-
         acc[[INDEX[j] for j in _LIMB_JOINTS]] = settings.accel_ms2[1]
         acc[[INDEX[j] for j in _END_JOINTS]] = settings.accel_ms2[2]
         self.acc_w = fps**2 / acc  # 1 / (a dt²)
+        # the reach priors: (frame, arm) pairs and each arm's distance at the assumed bend
+        on = np.zeros((self.n, 2), dtype=bool) if reach is None else np.asarray(reach, bool)
+        self.reach_f, self.reach_arm = np.nonzero(on)
+        arms = np.array(_ARMS)
+        group = np.asarray(BONE_GROUP)
+        upper, fore = groups0[group[arms[:, 1]]], groups0[group[arms[:, 2]]]
+        bend = np.cos(np.radians(settings.unseen_flexion_deg))
+        self.reach_d = np.sqrt(upper**2 + fore**2 + 2 * upper * fore * bend)[self.reach_arm]
+        self.reach_s, self.reach_h = arms[self.reach_arm, 0], arms[self.reach_arm, 2]
         self.nx = self.n * N_JOINTS * 3
         self.i_groups = self.nx
         self.i_rigid = self.i_groups + N_BONE_GROUPS
@@ -226,6 +245,14 @@ class _Problem:
                     rows.append(rr)
                     cols.append(self.col(np.arange(n), jt, axis))
         r0 += n * N_LIMITS
+        # reach of the arms whose elbow is unseen: one row on the shoulder and the hand
+        self.r_reach = r0
+        rr = r0 + np.arange(self.reach_f.size)
+        for jt in (self.reach_h, self.reach_s):
+            for axis in range(3):
+                rows.append(rr)
+                cols.append(self.col(self.reach_f, jt, axis))
+        r0 += rr.size
         # priors: bone groups, the span gauge, the focal length
         self.r_prior = r0
         rows.append(r0 + np.arange(N_BONE_GROUPS))
@@ -269,6 +296,8 @@ class _Problem:
             acc = (P[2:] - 2 * P[1:-1] + P[:-2]) * self.acc_w[None, :, None]
             out.append(acc.ravel())
         out.append((limit_violations(P) / s.sigma_limit).ravel())
+        d = P[self.reach_f, self.reach_h] - P[self.reach_f, self.reach_s]
+        out.append((np.linalg.norm(d, axis=-1) - self.reach_d) / s.sigma_reach_m)
         out.append((g - self.groups0) / (s.prior_rel * self.groups0))
         out.append(np.array([(span(g) - self.span0) / (1e-3 * self.span0)]))
         if self.refine_focal:
@@ -299,6 +328,9 @@ class _Problem:
             wa = np.broadcast_to(self.acc_w[None, :, None], (self.n - 2, N_JOINTS, 3)).ravel()
             data += [wa, -2 * wa, wa]
         data += self._limit_jacobian(P)
+        d = P[self.reach_f, self.reach_h] - P[self.reach_f, self.reach_s]
+        u = d / (np.linalg.norm(d, axis=-1, keepdims=True) + 1e-12) / s.sigma_reach_m
+        data += [u[:, axis] for axis in range(3)] + [-u[:, axis] for axis in range(3)]
         data.append(1.0 / (s.prior_rel * self.groups0))
         data.append(span_weights() / (1e-3 * self.span0))
         if self.refine_focal:
@@ -378,14 +410,21 @@ def refine_clip(
     span0: float,
     refine_focal: bool = False,
     settings: RefineSettings = RefineSettings(),
+    reach: np.ndarray | None = None,
 ) -> RefineResult:
     """Refine all frames together from ``points0`` (F, 16, 3) camera frame, no NaN.
 
     uv (F, 16, 2) px (NaN where missing); weight (F, 16) the tracker's confidence (0 where
     missing or filled in); groups0, rigid0 the initial shared lengths; span0 the gauge.
+    reach (F, 2) bool: the frames where the right and the left arm's shoulder-to-hand
+    distance is held near a bent elbow's (its elbow long unseen; see :func:`unseen_runs`).
     """
     t0 = time.perf_counter()
-    prob = _Problem(uv, weight, f, cx, cy, fps, groups0, span0, settings, refine_focal)
+    if settings.sigma_reach_m <= 0:
+        reach = None
+    prob = _Problem(uv, weight, f, cx, cy, fps, groups0, span0, settings, refine_focal, reach)
+    if prob.reach_f.size:
+        points0 = _bent(points0, prob, groups0)
     x0 = prob.pack(points0, groups0, rigid0)
     lb = np.full(prob.n_var, -np.inf)
     lb[2 : prob.nx : 3] = 0.05  # in front of the camera (z is the third parameter either way)
@@ -421,6 +460,34 @@ def refine_clip(
     return RefineResult(P, g, r, f_out, float(sol.cost), initial, int(sol.nfev), dt, rms)
 
 
+def _bent(points: np.ndarray, prob: _Problem, groups: np.ndarray) -> np.ndarray:
+    """``points`` with each reach-held arm started bent: the hand moved along its line of
+    sight to the assumed reach from the shoulder (the root nearer the camera), the elbow
+    below the shoulder-hand line where both bones fit. An unseen elbow starts nearly on
+    that line, where no step of the solver can bend it: the bones' residuals do not change,
+    to first order, as the elbow moves off a straight arm."""
+    out = points.copy()
+    f, arm = prob.reach_f, prob.reach_arm
+    arms = np.array(_ARMS)
+    S, E, H = (out[f, arms[arm, k]] for k in range(3))
+    group = np.asarray(BONE_GROUP)
+    upper = groups[group[arms[arm, 1]]]
+    fore = groups[group[arms[arm, 2]]]
+    ray = H / np.linalg.norm(H, axis=-1, keepdims=True)
+    rs = np.sum(ray * S, axis=-1)
+    disc = rs**2 - np.sum(S * S, axis=-1) + prob.reach_d**2
+    H = ray * (rs - np.sqrt(np.maximum(disc, 0.0)))[:, None]
+    d = H - S
+    dist = np.maximum(np.linalg.norm(d, axis=-1), 1e-6)
+    axis = d / dist[:, None]
+    along = np.clip((upper**2 - fore**2 + dist**2) / (2 * dist), -upper, upper)
+    down = np.array([0.0, 1.0, 0.0]) - axis[:, 1:2] * axis  # the camera's down, off the line
+    down /= np.maximum(np.linalg.norm(down, axis=-1, keepdims=True), 1e-9)
+    E = S + axis * along[:, None] + down * np.sqrt(upper**2 - along**2)[:, None]
+    out[f, arms[arm, 1]], out[f, arms[arm, 2]] = E, H
+    return out
+
+
 def _loss(prob: _Problem, settings: RefineSettings) -> object:
     """The robust loss on the reprojections only (they come first); plain squares for the
     bones, smoothness, limits and priors, which must not be discounted when far off."""
@@ -453,3 +520,16 @@ def _solve(
         },
         **jac_args,  # type: ignore[arg-type]
     )
+
+
+def unseen_runs(observed: np.ndarray, min_frames: int) -> np.ndarray:
+    """(F, 2) bool: frames where the right and the left elbow (``observed`` (F, 16)) lie in a
+    run of at least ``min_frames`` unobserved frames (a clip-long one included)."""
+    out = np.zeros((observed.shape[0], 2), dtype=bool)
+    for a, (_, elbow, _) in enumerate(_ARMS):
+        gone = np.concatenate([[0], (~observed[:, elbow]).astype(np.int8), [0]])
+        edges = np.diff(gone)
+        for s, e in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+            if e - s >= min_frames:
+                out[s:e, a] = True
+    return out

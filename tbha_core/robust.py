@@ -31,7 +31,7 @@ from tbha_core.bones import (
 )
 from tbha_core.camera import Camera
 from tbha_core.progress import CancelToken, Progress, check, report
-from tbha_core.refine import RefineSettings, refine_clip
+from tbha_core.refine import RefineSettings, refine_clip, unseen_runs
 from tbha_core.skeleton import INDEX, N_JOINTS, PARENT
 from tbha_core.surface import block_offsets, joint_pixels
 from tbha_core.torso import (
@@ -69,6 +69,9 @@ class RobustSettings:
 
     dp_area: the weight of the tracked blocks' areas in the depth programme
     (:class:`tbha_core.ambiguity.AreaEvidence`); 0 leaves them out.
+
+    unseen_elbow_frames: an elbow unseen for this many frames or more has its arm's reach
+    held near a bent elbow's in the refinement (:class:`tbha_core.refine.RefineSettings`).
     """
 
     refine: bool = True
@@ -84,6 +87,7 @@ class RobustSettings:
     dp_balance: float = 2.0
     dp_length_scale: float = 0.98
     dp_area: float = 20.0
+    unseen_elbow_frames: int = 30
     surface_passes: int = 0
     refine_first_pass: bool = False
     torso_refit: bool = True
@@ -244,6 +248,7 @@ def _reconstruct_once(
             span0=span0,
             refine_focal=settings.refine_focal,
             settings=settings.refine_settings,
+            reach=unseen_runs(observed, settings.unseen_elbow_frames),
         )
         pts, groups, rigid, f = res.points, res.groups, res.rigid, res.f
         rep.update(
