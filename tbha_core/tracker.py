@@ -4,7 +4,7 @@
 new frame, finds each block near its prediction: first in a small window just around its last
 region, then, for a colour not found whole there, in the full window where candidates are
 given out by an assignment; a lost block is searched within reach of its tracked ancestor,
-shrunk first when that window is large, and once lost for long only on one frame in three.
+shrunk first when that window is large, and, a limb's block lost for long, on every second frame.
 :mod:`tbha_core.tracking` runs it over a clip.
 """
 
@@ -49,11 +49,17 @@ _TORSO_BLOCKS = (INDEX["chest"], INDEX["hip"], INDEX["neck"])
 _PRIOR_TORSO = float(np.linalg.norm(rest_pose(1.0)[_NECK] - rest_pose(1.0)[_HIP]))
 #: After this many frames lost, a block is looked for within reach of its tracked ancestor.
 _STALE = 5
-#: A block lost for more than this many frames (hidden behind the body, turned away) is
-#: looked for on one frame in ``_RESTING_EVERY``, its joints taking turns: its search is
-#: the widest of all, and it is taken back at most that many frames late.
+#: A limb's block lost for more than this many frames (hidden behind the body, turned away)
+#: is looked for on one frame in ``_RESTING_EVERY``, the joints taking turns: its search is
+#: the widest of all, and it is taken back at most a frame late. The torso's blocks are
+#: looked for on every frame: coming back late after a turn, they cost more in 3D (a full
+#: turn 35 -> 57 mm) than their search.
 _RESTING = 10
-_RESTING_EVERY = 3
+_RESTING_EVERY = 2
+_RESTS = np.ones(N_JOINTS, dtype=bool)
+_RESTS[
+    [INDEX[j] for j in ("hip", "chest", "neck", "r_shoulder", "l_shoulder", "r_hip", "l_hip")]
+] = False
 #: A candidate more than this many times a block's side is not one block.
 _OVERSIZE = 2.2
 #: A candidate more than this many times a block's side is cut apart where it can be.
@@ -154,8 +160,10 @@ class Tracker:
         pred = self.pos + self.vel
         self.n_steps += 1
         # Each colour's joints looked for this frame (a long-lost one rests on most frames).
-        resting = (self.lost > _RESTING) & (
-            (np.arange(N_JOINTS) + self.n_steps) % _RESTING_EVERY != 0
+        resting = (
+            _RESTS
+            & (self.lost > _RESTING)
+            & ((np.arange(N_JOINTS) + self.n_steps) % _RESTING_EVERY != 0)
         )
         live = {c: tuple(j for j in idx if not resting[j]) for c, idx in self.colour_idx.items()}
         # Two stages. First a small window around each block's prediction; a colour whose

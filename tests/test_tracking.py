@@ -127,9 +127,9 @@ def test_hidden_block_is_missing_then_reacquired_and_gap_filled() -> None:
 
 
 def test_long_hidden_block_is_taken_back_within_its_resting_period() -> None:
-    # Hidden for 20 frames, the hand is looked for on one frame in three only (the widest
-    # search of all); it must still come back at most two frames late, and its same-coloured
-    # partner (the right foot) must be tracked on every frame meanwhile.
+    # Hidden for 20 frames, the hand is looked for on one frame in _RESTING_EVERY only (the
+    # widest search of all); it must still come back at most _RESTING_EVERY - 1 frames late,
+    # and its same-coloured partner (the right foot) must be tracked on every frame meanwhile.
     from tbha_core.tracker import _RESTING, _RESTING_EVERY
 
     truth = moving_positions(40)
