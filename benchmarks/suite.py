@@ -8,7 +8,8 @@ motion blur, a full turn, actors of other sizes and proportions, another suit pa
 640x480 to 1920x1080, boxing and hops from real captures). For each it prints the 2D error
 (median, p95, share over 5 px, identity swaps and their longest run), 3D MPJPE after one
 similarity alignment over the clip, and tracking speed against plain decoding of the same
-clip — for our method and, beside it, the paper's plain method.
+clip (ours: the median ratio of paired runs) — for our method and, beside it, the paper's
+plain method.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import time
 
 import numpy as np
 from _clips import Clip, bvh_data, rendered
-from pipeline import fmt2d, plain_decode_fps
+from pipeline import SPEED_RUNS, fmt2d, plain_decode_fps
 from scipy.spatial.transform import Rotation
 
 from tbha_core.calibration import calibrate, focal_prior
@@ -226,19 +227,34 @@ def run_case(name: str, do_3d: bool) -> dict[str, float]:
     suit = suit or default_suit()
     clip = Clip(clip.name, clip.motion, clip.settings, clip.source + f" suit={suit.name}")
     path, truth = rendered(clip, suit=suit)
-    dec = plain_decode_fps(path)
     out: dict[str, float] = {}
-    print(f"== {name}: {clip.source}, {truth.joints3d.shape[0]} frames, plain decode {dec:.0f} fps")
     height = estimate_height(truth.joints3d)
+    pairs: list[tuple[float, float]] = []
     for method in ("robust", "paper"):
-        with open_video(path) as video:
-            labels = first_frame(video, suit)
-            t = time.perf_counter()
-            tracks = track(video, suit, labels=labels, options=TrackerOptions(method=method))
-            fps = tracks.n_frames / (time.perf_counter() - t)
+        # ours: SPEED_RUNS paired runs (plain decoding, then tracking; this machine's speed
+        # wanders by +-30 % between runs) and the median of their ratios; the paper's once
+        for _ in range(SPEED_RUNS if method == "robust" else 1):
+            dec_k = plain_decode_fps(path)
+            with open_video(path) as video:
+                labels = first_frame(video, suit)
+                t = time.perf_counter()
+                tracks = track(video, suit, labels=labels, options=TrackerOptions(method=method))
+                pairs.append((dec_k, tracks.n_frames / (time.perf_counter() - t)))
+        if method == "robust":
+            dec = float(np.median([d for d, _ in pairs]))
+            ratios = sorted(f / d for d, f in pairs)
+            ratio, fps = float(np.median(ratios)), float(np.median([f for _, f in pairs]))
+            spread = f", {ratios[0]:.2f}-{ratios[-1]:.2f} over {len(ratios)} runs"
+            print(
+                f"== {name}: {clip.source}, {truth.joints3d.shape[0]} frames, "
+                f"plain decode {dec:.0f} fps"
+            )
+        else:
+            fps = pairs[-1][1]
+            ratio, spread = fps / pairs[-1][0], ""
         vis = truth.visible[tracks.frames] > 0.5
         e = errors_2d(tracks.xy, truth.blocks2d[tracks.frames], vis)
-        line = f"  {method:6s} track {fps:6.0f} fps ({fps / dec:.2f}x)  " + fmt2d("", e)
+        line = f"  {method:6s} track {fps:6.0f} fps ({ratio:.2f}x{spread})  " + fmt2d("", e)
         if do_3d:
             try:
                 cal = calibrate(tracks, height=height, prior=focal_prior(*tracks.image_size))
@@ -253,7 +269,7 @@ def run_case(name: str, do_3d: bool) -> dict[str, float]:
             out[f"{method}_mm"] = mm
         out[f"{method}_median"] = e["median_px"]
         out[f"{method}_p95"] = e["p95_px"]
-        out[f"{method}_ratio"] = fps / dec
+        out[f"{method}_ratio"] = ratio
         print(line, flush=True)
     return out
 
