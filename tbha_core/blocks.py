@@ -16,6 +16,7 @@ partly-covered edge pixel and is sub-pixel accurate; the benchmark prints both.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -56,7 +57,7 @@ class Block:
     @property
     def size(self) -> float:
         """Side of a square of the same area, pixels."""
-        return float(np.sqrt(max(self.area, 1.0)))
+        return math.sqrt(max(self.area, 1.0))
 
 
 def roberts_edges(weights: np.ndarray) -> np.ndarray:

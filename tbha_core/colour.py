@@ -233,14 +233,22 @@ def membership_windows(
     """
     spans = [(x1 - x0) * (y1 - y0) for (x0, y0, x1, y1), _ in jobs]
     total = sum(spans)
-    px = np.empty((total, 3), np.float32)
-    out = np.empty((4, total), np.float32)
-    a = start = 0
-    for k, (((x0, y0, x1, y1), forms), n) in enumerate(zip(jobs, spans, strict=True)):
+    if total == 0:
+        return [np.zeros((y1 - y0, x1 - x0), np.float32) for (x0, y0, x1, y1), _ in jobs]
+    px = np.empty((total, 3), np.uint8)
+    a = 0
+    for ((x0, y0, x1, y1), _), n in zip(jobs, spans, strict=True):
         px[a : a + n].reshape(y1 - y0, x1 - x0, 3)[...] = bgr[y0:y1, x0:x1]
         a += n
+    # planar (channel, pixel) rows: each product then reads contiguous memory (a third
+    # faster than through the transpose of the interleaved pixels)
+    planar = cv2.transpose(px).astype(np.float32)
+    out = np.empty((4, total), np.float32)
+    a = start = 0
+    for k, ((_, forms), n) in enumerate(zip(jobs, spans, strict=True)):
+        a += n
         if k + 1 == len(jobs) or jobs[k + 1][1] is not forms:  # one product per model
-            out[:, start:a] = forms @ px[start:a].T
+            np.matmul(forms, planar[:, start:a], out=out[:, start:a])
             start = a
     t = _membership_from_forms(out)
     res = []

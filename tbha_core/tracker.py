@@ -128,6 +128,11 @@ class Tracker:
             ]
             for colour in self.colour_idx
         }
+        # each one's (x, y, position tolerance, area), for the per-candidate test
+        self._static_keys = {
+            colour: [(b.centre[0], b.centre[1], 0.3 * b.size, max(b.area, 1.0)) for b in blocks]
+            for colour, blocks in self.static.items()
+        }
 
     @staticmethod
     def _bone_px(xy: np.ndarray, old: np.ndarray) -> np.ndarray:
@@ -463,10 +468,10 @@ class Tracker:
 
     def _is_static(self, colour: str, blk: Block) -> bool:
         """Whether a candidate is one of the start frame's unclaimed things, unmoved."""
-        for b in self.static[colour]:
-            tol = 0.3 * b.size
-            if abs(b.centre[0] - blk.centre[0]) <= tol and abs(b.centre[1] - blk.centre[1]) <= tol:
-                return abs(np.log(max(blk.area, 1.0) / max(b.area, 1.0))) < 0.4
+        x, y = blk.centre
+        for sx, sy, tol, area in self._static_keys[colour]:
+            if abs(sx - x) <= tol and abs(sy - y) <= tol:
+                return abs(math.log(max(blk.area, 1.0) / area)) < 0.4
         return False
 
     def _without_static(
