@@ -33,7 +33,7 @@ from tbha_core.camera import Camera
 from tbha_core.progress import CancelToken, Progress, check, report
 from tbha_core.refine import RefineSettings, refine_clip, unseen_runs
 from tbha_core.skeleton import INDEX, N_JOINTS, PARENT
-from tbha_core.surface import block_offsets, joint_pixels
+from tbha_core.surface import BLOCK_SIDE, block_offsets, joint_pixels, seen_offsets
 from tbha_core.torso import (
     TORSO_JOINTS,
     TorsoFit,
@@ -168,7 +168,7 @@ def reconstruct_robust(
             fit, ride_share = refit_torso(
                 fit, first.points_camera, xy, weight, height, fps, camera, settings
             )
-        offsets = block_offsets(first.points_camera, height)
+        offsets = seen_offsets(first.points_camera, height, BLOCK_SIDE * height)
         uv = joint_pixels(xy, first.points_camera, offsets, camera)
     res = once(uv, fit, True)
     res.report["surface_passes"] = settings.surface_passes

@@ -24,7 +24,10 @@ the feet blocks then project 1.3 px from the rendered ones instead of 8 (walk), 
 0.4-0.7 px instead of 3-11 (walk, boxing); the suite's 3D mean moved 67.7 -> 67.5 mm.
 
 The same model predicts each block's area in the image (:func:`block_areas`), which the
-depth programme weighs against the tracker's measurement (:mod:`tbha_core.ambiguity`).
+depth programme weighs against the tracker's measurement (:mod:`tbha_core.ambiguity`), and
+where the tracker finds a hand's or foot's block turned from the camera: the centroid of its
+seen part (:func:`seen_offsets`), 1-3 px nearer the limb's middle than its centre. Moving
+the image points by that too took the 38 rendered cases' 3D from 60.2 to 60.0 mm.
 """
 
 from __future__ import annotations
@@ -50,6 +53,9 @@ SURFACE_DEPTH: dict[str, float] = {
     "knee": 0.030,
     "foot": 0.025,
 }
+
+#: The side of the suit's square blocks, as a fraction of stature (7 cm on a 1.75 m actor).
+BLOCK_SIDE = 0.04
 
 #: The foot block sits this far (fraction of stature) up the shin from the ankle joint, just
 #: above the instep, where the shin leaves the foot (the suit's placement; the renderer's too).
@@ -134,6 +140,42 @@ def block_offsets(
     in any frame (the camera's for the head, whose hair in view turns toward it); zero for
     joints not in ``joints`` (None: all)."""
     return _surface(points, height, joints)[0]
+
+
+#: The blocks whose seen centroid is modelled (:func:`seen_offsets`): on the rendered clips it
+#: brought the hands' and feet's image points nearer their joints (yaw 30°: hands 3.3 -> 1.0
+#: px, feet 5.3 -> 3.7 px, median), but not the elbows' (a block on a bent joint, not round a
+#: limb: unchanged or worse) nor the knees' (yaw 60°: 0.3 -> 2.5 px).
+SEEN_SHIFT = ("r_hand", "l_hand", "r_foot", "l_foot")
+
+
+def seen_offsets(
+    points: np.ndarray, height: float, side: float, joints: tuple[str, ...] | None = LIMB_BLOCKS
+) -> np.ndarray:
+    """:func:`block_offsets` to where the tracker finds each limb block: the centroid of the
+    part of it that is seen, for camera-frame poses ``points`` and blocks of ``side`` metres.
+
+    A block sewn round a limb of radius r and turned from the line of sight shows the part of
+    its arc that faces the camera, and the parts nearer the line of sight show larger: its
+    seen centroid lies toward the limb's middle in the image, r·sin θ·(1 − cos a) from its
+    centre's image for a turn θ and half-arc a, 1-3 px at 720p for a limb seen from 30°
+    (the rendered clips' hands and feet). Only the blocks in :data:`SEEN_SHIFT` move; the
+    others keep their offsets.
+    """
+    off, normal, axis = _surface(points, height, joints)
+    b = np.asarray(points, dtype=float) + off
+    view = -b / np.maximum(np.linalg.norm(b, axis=-1, keepdims=True), 1e-9)  # to the camera
+    u = _unit(view - np.sum(view * axis, axis=-1, keepdims=True) * axis)  # across, to camera
+    w = np.cross(axis, u)  # across the limb, in the image
+    centre = np.arctan2(np.sum(normal * w, axis=-1), np.sum(normal * u, axis=-1))
+    r = np.array([_limb_radius(name) for name in JOINTS]) * height
+    half = 0.5 * side / np.where(r > 0, r, 1.0)
+    hi = np.minimum(centre + half, 0.5 * np.pi)
+    lo = np.maximum(centre - half, -0.5 * np.pi)
+    shift = np.where(hi > lo, r * (0.5 * (np.sin(hi) + np.sin(lo)) - np.sin(centre)), 0.0)
+    use = np.isin(np.array(JOINTS), [j for j in SEEN_SHIFT if joints is None or j in joints])
+    limb = (r > 0) & (np.linalg.norm(axis, axis=-1) > 0.5)
+    return off + np.where((use & limb)[..., None], shift[..., None] * w, 0.0)
 
 
 def block_areas(points: np.ndarray, height: float, f: float, side: float) -> np.ndarray:

@@ -24,7 +24,7 @@ from tbha_core.render.scene import CameraSettings
 from tbha_core.session_file import tracks_from_dict, tracks_to_dict
 from tbha_core.skeleton import INDEX, N_JOINTS, rest_pose
 from tbha_core.suit import default_suit
-from tbha_core.surface import SURFACE_DEPTH, block_areas
+from tbha_core.surface import SEEN_SHIFT, SURFACE_DEPTH, block_areas, block_offsets, seen_offsets
 from tbha_core.swaps import repair_swaps
 from tbha_core.tracking import first_frame, track
 from tbha_core.tracks import JointState, Tracks2D
@@ -59,6 +59,27 @@ def test_a_flat_block_shrinks_with_distance_squared_and_the_cosine_of_its_turn()
     assert near / far == pytest.approx(((8.0 - depth) / z) ** 2, rel=0.01)
     assert turned / near == pytest.approx(np.cos(np.radians(60.0)), rel=0.01)
     assert away == 0.0
+
+
+def test_a_wrapped_block_is_seen_nearer_its_limbs_middle_as_it_turns() -> None:
+    # the foot's block on the vertical shin, the body turned about the shin's own axis and
+    # seen from far off (the line of sight the same for every point): its seen part's
+    # centroid lies r·sin θ·(1 − cos a) from its centre, toward the shin's middle
+    j = INDEX["r_foot"]
+    r = SURFACE_DEPTH["foot"] * 1.75
+    a = 0.5 * SIDE / r
+    for turn in (0.0, 20.0, 35.0):
+        pose = _camera_pose(turn, "r_foot", distance=400.0)
+        centre = block_offsets(pose, 1.75)[0, j]
+        seen = seen_offsets(pose, 1.75, SIDE)[0, j]
+        shift = np.linalg.norm(seen - centre)
+        assert shift == pytest.approx(r * np.sin(np.radians(turn)) * (1 - np.cos(a)), abs=1e-5)
+        # across the image (x; the shin is vertical): nearer the joint's column
+        assert abs(seen[0]) <= abs(centre[0]) + 1e-5
+    # nothing moves but the hands' and feet's blocks
+    pose = _camera_pose(35.0, "r_knee", distance=4.0)
+    moved = np.linalg.norm(seen_offsets(pose, 1.75, SIDE) - block_offsets(pose, 1.75), axis=-1)
+    assert set(np.flatnonzero(moved[0] > 1e-9)) <= {INDEX[n] for n in SEEN_SHIFT}
 
 
 def test_a_limb_block_wraps_round_its_limb_and_still_shows_edge_on() -> None:
