@@ -469,7 +469,7 @@ def _bent(points: np.ndarray, prob: _Problem, groups: np.ndarray) -> np.ndarray:
     out = points.copy()
     f, arm = prob.reach_f, prob.reach_arm
     arms = np.array(_ARMS)
-    S, E, H = (out[f, arms[arm, k]] for k in range(3))
+    S, H = out[f, arms[arm, 0]], out[f, arms[arm, 2]]
     group = np.asarray(BONE_GROUP)
     upper = groups[group[arms[arm, 1]]]
     fore = groups[group[arms[arm, 2]]]

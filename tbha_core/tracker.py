@@ -4,8 +4,8 @@
 new frame, finds each block near its prediction: first in a small window just around its last
 region, then, for a colour not found whole there, in the full window where candidates are
 given out by an assignment; a lost block is searched within reach of its tracked ancestor,
-shrunk first when that window is large, and, a limb's block lost for long, on every second frame.
-:mod:`tbha_core.tracking` runs it over a clip.
+shrunk first when that window is large (a limb's block lost for long, on every second frame
+only). :mod:`tbha_core.tracking` runs it over a clip.
 """
 
 from __future__ import annotations
