@@ -8,6 +8,7 @@ default frontal camera, calibrated with the default focal prior. MPJPE after one
 from __future__ import annotations
 
 import numpy as np
+from scenes import frontal_camera_on
 
 from tbha_core.calibration import calibrate, focal_prior
 from tbha_core.groundtruth import TrackSimulation, simulate_tracks
@@ -15,16 +16,13 @@ from tbha_core.metrics import mpjpe_mm
 from tbha_core.reconstruction import reconstruct
 from tbha_core.render import procedural_motion, scale_proportions
 from tbha_core.render.body import estimate_height
-from tbha_core.render.scene import CameraSettings
 from tbha_core.skeleton import INDEX, PARENT
 
 
 def test_short_arms_are_read_from_the_clip_not_the_prior() -> None:
     m = scale_proportions(procedural_motion("march", seed=1), limb_scale={"arm": 0.8})
     height = estimate_height(m.positions)
-    centre = m.positions[:, 0].mean(axis=0)
-    centre[1] = 0.0
-    cam = CameraSettings.frontal(distance=3.5).build(1280, 720, centre)
+    cam = frontal_camera_on(m)
     tracks = simulate_tracks(m, cam, TrackSimulation(seed=0))
     cal = calibrate(tracks, height=height, prior=focal_prior(1280, 720), method="prior")
     pts = reconstruct(tracks, cal.camera, height=height)

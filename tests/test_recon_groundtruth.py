@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
+from scenes import frontal_camera_on
+
 from tbha_core.groundtruth import TrackSimulation, simulate_tracks
 from tbha_core.render.procedural import procedural_motion
-from tbha_core.render.scene import CameraSettings
 from tbha_core.skeleton import INDEX
 
 
 def test_a_turn_hides_the_front_blocks_while_the_back_is_turned() -> None:
     m = procedural_motion("turn", seed=1)  # a full turn in 4 s
-    centre = m.positions[:, 0].mean(axis=0)
-    centre[1] = 0.0
-    cam = CameraSettings.frontal(distance=3.5).build(1280, 720, centre)
+    cam = frontal_camera_on(m)
     seen = ~simulate_tracks(m, cam, TrackSimulation(gap_rate=0.0, noise_px=0.0)).missing
     p = cam.to_camera(m.positions)
     left = p[:, INDEX["l_shoulder"]] - p[:, INDEX["r_shoulder"]]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from scenes import frontal_camera_on
 
 from tbha_core.bones import group_lengths, rigid_distances, span
 from tbha_core.groundtruth import TrackSimulation, simulate_tracks, swing_motion
@@ -12,7 +13,6 @@ from tbha_core.metrics import joint_errors_mm, mpjpe_mm
 from tbha_core.reconstruction import ReconstructOptions, reconstruct
 from tbha_core.refine import RefineSettings, _bent, _Problem, unseen_runs
 from tbha_core.render.procedural import procedural_motion
-from tbha_core.render.scene import CameraSettings
 from tbha_core.skeleton import INDEX, N_JOINTS, bone_lengths_from_positions
 from tbha_core.tracks import JointState
 
@@ -93,9 +93,7 @@ def test_never_seen_elbows_give_bent_arms_not_straight_ones() -> None:
     # A guard held through a punch clip, both elbows' blocks never tracked: without the
     # reach prior the hands' depth came out as an arm stretched toward the camera.
     m = procedural_motion("punch", duration=3.0, seed=1)
-    centre = m.positions[:, 0].mean(axis=0)
-    centre[1] = 0.0
-    cam = CameraSettings.frontal(distance=3.5).build(1280, 720, centre)
+    cam = frontal_camera_on(m)
     tracks = simulate_tracks(m, cam, TrackSimulation(seed=1))
     xy, state = tracks.xy.copy(), tracks.state.copy()
     xy[:, [R_ELBOW, L_ELBOW]] = np.nan

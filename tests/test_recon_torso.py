@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scenes import frontal_camera_on
 from scipy.optimize._numdiff import approx_derivative
 from scipy.spatial.transform import Rotation
 
@@ -19,7 +20,6 @@ from tbha_core.errors import ReconstructionError
 from tbha_core.groundtruth import TrackSimulation, simulate_tracks
 from tbha_core.reconstruction import fill_gaps, observed_mask
 from tbha_core.render.procedural import procedural_motion
-from tbha_core.render.scene import CameraSettings
 from tbha_core.skeleton import INDEX
 from tbha_core.torso import (
     TORSO_JOINTS,
@@ -135,9 +135,7 @@ def test_no_pose_without_four_torso_blocks() -> None:
 def test_fitted_torso_follows_the_true_lean(name: str) -> None:
     # projected truth, true focal length: the torso's up axis against the truth, frame by frame
     m = procedural_motion(name, seed=1)
-    centre = m.positions[:, 0].mean(axis=0)
-    centre[1] = 0.0
-    cam = CameraSettings.frontal(distance=3.5).build(1280, 720, centre)
+    cam = frontal_camera_on(m)
     tracks = simulate_tracks(m, cam, TrackSimulation(seed=0))
     cal = calibrate(tracks, prior=FocalPrior(cam.f, (1280, 720), "true", "true"), method="prior")
     observed = observed_mask(tracks)
@@ -172,9 +170,7 @@ def test_squat_torso_refitted_with_the_blocks_its_limbs_carry() -> None:
     from tbha_core.tracks import JointState, Tracks2D
 
     m = procedural_motion("squat", height=1.75, duration=3.0, fps=30.0, seed=0)
-    centre = m.positions[:, 0].mean(axis=0)
-    centre[1] = 0.0
-    cam = CameraSettings.frontal(distance=4.0, height=1.2, pitch_deg=5.0).build(1280, 720, centre)
+    cam = frontal_camera_on(m, 4.0, height=1.2, pitch_deg=5.0)
     shape = BodyShape(height=1.75)
     sewn = np.stack(
         [[b.centre for b in blocks(p, shape, primitives(p, shape))] for p in m.positions]
@@ -204,9 +200,7 @@ def test_torso_refit_rejected_where_the_blocks_do_not_ride() -> None:
     from tbha_core.reconstruction import ReconstructOptions, reconstruct
 
     m = procedural_motion("squat", height=1.75, duration=3.0, fps=30.0, seed=0)
-    centre = m.positions[:, 0].mean(axis=0)
-    centre[1] = 0.0
-    cam = CameraSettings.frontal(distance=3.5).build(1280, 720, centre)
+    cam = frontal_camera_on(m)
     tracks = simulate_tracks(m, cam, TrackSimulation(seed=1))
     refit = reconstruct(tracks, cam, height=1.75)
     rigid = reconstruct(tracks, cam, height=1.75, options=ReconstructOptions(torso_refit=False))
@@ -251,9 +245,7 @@ def test_torso_fit_jacobian_is_the_derivative_of_its_residuals(margin: float) ->
 
 def test_torso_fit_analytic_and_finite_difference_jacobians_agree() -> None:
     m = procedural_motion("squat", duration=2.0, seed=2)
-    centre = m.positions[:, 0].mean(axis=0)
-    centre[1] = 0.0
-    cam = CameraSettings.frontal(distance=3.5).build(1280, 720, centre)
+    cam = frontal_camera_on(m)
     tracks = simulate_tracks(m, cam, TrackSimulation(seed=0))
     observed = observed_mask(tracks)
     xy, _ = fill_gaps(tracks.xy, observed)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scenes import frontal_camera_on
 
 from tbha_core.calibration import calibrate, focal_prior
 from tbha_core.camera import Camera
@@ -29,7 +30,6 @@ from tbha_core.raysphere import RootCase, lengthen_to_hit, ray_sphere
 from tbha_core.reconstruction import ReconstructOptions, reconstruct
 from tbha_core.refine import RefineSettings, _Problem
 from tbha_core.render.procedural import procedural_motion
-from tbha_core.render.scene import CameraSettings
 from tbha_core.skeleton import INDEX, MIRROR, N_JOINTS
 from tbha_core.torso import TorsoSettings
 from tbha_core.tracks import JointState, Tracks2D
@@ -106,9 +106,7 @@ def test_key_triangle_seen_frontally_is_ambiguous() -> None:
 def _scene(
     motion: Motion, distance: float = 3.5, seed: int = 0, sim: TrackSimulation | None = None
 ) -> tuple[Camera, Tracks2D, Camera]:
-    centre = motion.positions[:, 0].mean(axis=0)
-    centre[1] = 0.0
-    cam = CameraSettings.frontal(distance=distance).build(1280, 720, centre)
+    cam = frontal_camera_on(motion, distance)
     tracks = simulate_tracks(motion, cam, sim or TrackSimulation(seed=seed))
     cal = calibrate(tracks, height=1.75, prior=focal_prior(1280, 720), method="prior")
     return cam, tracks, cal.camera
@@ -175,9 +173,7 @@ def test_cmu_walk_toward_the_camera(cmu_walk: Motion) -> None:
 
 
 def test_exact_projections_reconstruct_closely(march: Motion) -> None:
-    centre = march.positions[:, 0].mean(axis=0)
-    centre[1] = 0.0
-    cam = CameraSettings.frontal(distance=3.5).build(1280, 720, centre)
+    cam = frontal_camera_on(march)
     exact = TrackSimulation(
         noise_px=0.0, torso_offset_m=(0.0, 0.0), limb_offset_m=(0.0, 0.0), gap_rate=0.0
     )
@@ -296,9 +292,7 @@ def test_unusable_input_is_refused(short_scene) -> None:  # type: ignore[no-unty
 def test_surface_offsets_move_block_pixels_onto_the_joints(march: Motion) -> None:
     from tbha_core.surface import block_offsets, joint_pixels
 
-    centre = march.positions[:, 0].mean(axis=0)
-    centre[1] = 0.0
-    cam = CameraSettings.frontal(distance=3.5).build(1280, 720, centre)
+    cam = frontal_camera_on(march)
     joints = cam.to_camera(march.positions)
     off = block_offsets(joints, 1.75, joints=None)
     depth = np.linalg.norm(off, axis=-1)

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scenes import frontal_camera_on
 
 from tbha_core.groundtruth import TrackSimulation, simulate_tracks
 from tbha_core.render import procedural_motion
-from tbha_core.render.scene import CameraSettings
 from tbha_core.skeleton import INDEX
 from tbha_core.suit import default_suit
 from tbha_core.swaps import Swap, repair_swaps, suit_pairs
@@ -24,9 +24,7 @@ PAIRS = suit_pairs(default_suit())
 
 def _tracks(motion: str, seed: int = 0) -> Tracks2D:
     m = procedural_motion(motion, seed=seed)
-    centre = m.positions[:, 0].mean(axis=0)
-    centre[1] = 0.0
-    cam = CameraSettings.frontal(distance=3.5).build(1280, 720, centre)
+    cam = frontal_camera_on(m)
     return simulate_tracks(m, cam, TrackSimulation(seed=seed))
 
 
