@@ -72,6 +72,16 @@ class RobustSettings:
 
     unseen_elbow_frames: an elbow unseen for this many frames or more has its arm's reach
     held near a bent elbow's in the refinement (:class:`tbha_core.refine.RefineSettings`).
+
+    shin_from_thigh: the shin's floor is the thigh's clip estimate over its prior, within
+    these bounds (None: ``prior_floor``). The shin's bounds cannot show its length: its parent
+    (the knee) is placed at its ray's closest approach to the hip joint, and a camera above
+    the feet sees an upright shin at 15-25° to its rays, so that even from the true joints
+    and camera the bounds' 92nd percentile is 0.81-0.98 of the shin (0.91 on frontal jumping
+    jacks, 0.81 from 20° above), while the thigh's, from the torso's hip joints, reach
+    0.99-1.00. People's shins are in proportion to their thighs, so the thigh sets the shin.
+    Measured: suite 47.5 -> 44.2 mm, held-out 71.2 -> 69.5 (the prior's shin as the floor:
+    45.0 and 69.4; the floor of 0.95 left the shins 0.93 of the truth on most clips).
     """
 
     refine: bool = True
@@ -88,6 +98,7 @@ class RobustSettings:
     dp_length_scale: float = 0.98
     dp_area: float = 20.0
     unseen_elbow_frames: int = 30
+    shin_from_thigh: tuple[float, float] | None = (0.9, 1.1)
     surface_passes: int = 0
     refine_first_pass: bool = False
     torso_refit: bool = True
@@ -202,7 +213,7 @@ def _reconstruct_once(
     groups = estimate_limb_lengths(
         rays, torso, observed, groups, percentile=settings.length_percentile
     )
-    groups = np.maximum(groups, _floors(settings, observed) * prior)
+    groups = np.maximum(groups, _floors(settings, observed, groups / prior) * prior)
     k = span0 / span(groups)
     groups *= k
     rigid *= k
@@ -344,9 +355,13 @@ def refit_torso(
     return refit, share
 
 
-def _floors(settings: RobustSettings, observed: np.ndarray) -> np.ndarray:
+def _floors(
+    settings: RobustSettings, observed: np.ndarray, ratio: np.ndarray | None = None
+) -> np.ndarray:
     """(N_BONE_GROUPS,) the smallest length of each bone group, as a fraction of the prior;
-    ``observed`` (F, 16) bool, the joints' 2D points tracked."""
+    ``observed`` (F, 16) bool, the joints' 2D points tracked; ``ratio`` (N_BONE_GROUPS,) the
+    clip's estimates over the prior, whose thigh sets the shin's floor
+    (``RobustSettings.shin_from_thigh``)."""
     out = np.full(len(BONE_GROUP_NAMES), settings.prior_floor)
     seen_whole = np.zeros(len(BONE_GROUP_NAMES), dtype=np.int64)
     for j in range(N_JOINTS):
@@ -355,6 +370,10 @@ def _floors(settings: RobustSettings, observed: np.ndarray) -> np.ndarray:
     for g, name in enumerate(BONE_GROUP_NAMES):
         if name in ("upper arm", "forearm") and seen_whole[g] >= settings.arm_min_samples:
             out[g] = settings.arm_prior_floor
+    if ratio is not None and settings.shin_from_thigh is not None:
+        thigh, shin = BONE_GROUP_NAMES.index("thigh"), BONE_GROUP_NAMES.index("shin")
+        lo, hi = settings.shin_from_thigh
+        out[shin] = float(np.clip(max(ratio[thigh], out[thigh]), lo, hi))
     return out
 
 

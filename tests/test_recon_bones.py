@@ -1,4 +1,5 @@
-"""Bone lengths read from the clip: an actor whose arms are shorter than the prior's.
+"""Bone lengths read from the clip: an actor whose arms are shorter than the prior's, and
+shins whose length their bounds cannot show.
 
 Projected truth (tbha_core.groundtruth) of a procedural march whose arms are 0.8 of the
 anthropometric prior (the CMU actors' forearms are 0.76 of it), seen by the renderer's
@@ -52,3 +53,39 @@ def test_an_arm_seen_in_a_few_frames_only_keeps_the_legs_floor() -> None:
     # the forearm are seen whole 20 times, fewer than arm_min_samples
     observed[10:, [INDEX["r_elbow"], INDEX["l_elbow"]]] = False
     assert np.allclose(_floors(s, observed)[arms], s.prior_floor)
+
+
+def _legs() -> tuple[dict[str, float], float]:
+    """Thigh and shin over the truth, and MPJPE, read from a frontal march."""
+    m = procedural_motion("march", seed=1)
+    height = estimate_height(m.positions)
+    tracks = simulate_tracks(m, frontal_camera_on(m), TrackSimulation(seed=0))
+    cal = calibrate(tracks, height=height, prior=focal_prior(1280, 720), method="prior")
+    pts = reconstruct(tracks, cal.camera, height=height)
+    out = {}
+    for name in ("r_knee", "r_foot"):
+        j = INDEX[name]
+        true = float(
+            np.median(np.linalg.norm(m.positions[:, j] - m.positions[:, PARENT[j]], axis=-1))
+        )
+        out[name] = float(pts.bone_lengths[j]) / true
+    return out, mpjpe_mm(pts.xyz, m.positions)
+
+
+def test_the_shin_follows_the_thigh_as_its_bounds_cannot_show_it(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import functools
+
+    import tbha_core.reconstruction as rec
+    from tbha_core.robust import RobustSettings
+
+    ratio, err = _legs()
+    # measured: thigh 0.979, shin 0.982 of the truth; 31.9 mm
+    assert abs(ratio["r_knee"] - 1.0) <= 0.03
+    assert abs(ratio["r_foot"] - 1.0) <= 0.03
+    # without the rule the shin keeps the legs' floor: measured 0.947 of the truth, 39.1 mm
+    monkeypatch.setattr(
+        rec, "RobustSettings", functools.partial(RobustSettings, shin_from_thigh=None)
+    )
+    ratio_off, err_off = _legs()
+    assert ratio_off["r_foot"] <= 0.96
+    assert err < err_off - 4.0
