@@ -20,22 +20,35 @@ from tbha_core.render.body import estimate_height
 from tbha_core.skeleton import INDEX, PARENT
 
 
-def test_short_arms_are_read_from_the_clip_not_the_prior() -> None:
-    m = scale_proportions(procedural_motion("march", seed=1), limb_scale={"arm": 0.8})
+def _march(
+    limb_scale: dict[str, float] | None, names: tuple[str, ...]
+) -> tuple[dict[str, float], float]:
+    """A procedural march (limbs scaled by ``limb_scale``) reconstructed from its projected
+    truth seen from the front: the bones of ``names`` over the truth's, and MPJPE."""
+    m = procedural_motion("march", seed=1)
+    if limb_scale:
+        m = scale_proportions(m, limb_scale=limb_scale)
     height = estimate_height(m.positions)
-    cam = frontal_camera_on(m)
-    tracks = simulate_tracks(m, cam, TrackSimulation(seed=0))
+    tracks = simulate_tracks(m, frontal_camera_on(m), TrackSimulation(seed=0))
     cal = calibrate(tracks, height=height, prior=focal_prior(1280, 720), method="prior")
     pts = reconstruct(tracks, cal.camera, height=height)
     p = m.positions
-    for name in ("r_elbow", "r_hand", "l_elbow", "l_hand"):
+    ratio = {}
+    for name in names:
         j = INDEX[name]
         true = float(np.median(np.linalg.norm(p[:, j] - p[:, PARENT[j]], axis=-1)))
+        ratio[name] = float(pts.bone_lengths[j]) / true
+    return ratio, mpjpe_mm(pts.xyz, p)
+
+
+def test_short_arms_are_read_from_the_clip_not_the_prior() -> None:
+    ratio, err = _march({"arm": 0.8}, ("r_elbow", "r_hand", "l_elbow", "l_hand"))
+    for name, r in ratio.items():
         # measured 1.02 (upper arm) and 1.00 (forearm); with the legs' floor of 0.95 of the
         # prior they were held at 1.19
-        assert abs(pts.bone_lengths[j] / true - 1.0) <= 0.08, name
+        assert abs(r - 1.0) <= 0.08, name
     # measured 43 mm (80 mm with the arms held near the prior)
-    assert mpjpe_mm(pts.xyz, p) <= 55.0
+    assert err <= 55.0
 
 
 def test_an_arm_seen_in_a_few_frames_only_keeps_the_legs_floor() -> None:
@@ -55,30 +68,13 @@ def test_an_arm_seen_in_a_few_frames_only_keeps_the_legs_floor() -> None:
     assert np.allclose(_floors(s, observed)[arms], s.prior_floor)
 
 
-def _legs() -> tuple[dict[str, float], float]:
-    """Thigh and shin over the truth, and MPJPE, read from a frontal march."""
-    m = procedural_motion("march", seed=1)
-    height = estimate_height(m.positions)
-    tracks = simulate_tracks(m, frontal_camera_on(m), TrackSimulation(seed=0))
-    cal = calibrate(tracks, height=height, prior=focal_prior(1280, 720), method="prior")
-    pts = reconstruct(tracks, cal.camera, height=height)
-    out = {}
-    for name in ("r_knee", "r_foot"):
-        j = INDEX[name]
-        true = float(
-            np.median(np.linalg.norm(m.positions[:, j] - m.positions[:, PARENT[j]], axis=-1))
-        )
-        out[name] = float(pts.bone_lengths[j]) / true
-    return out, mpjpe_mm(pts.xyz, m.positions)
-
-
 def test_the_shin_follows_the_thigh_as_its_bounds_cannot_show_it(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     import functools
 
     import tbha_core.reconstruction as rec
     from tbha_core.robust import RobustSettings
 
-    ratio, err = _legs()
+    ratio, err = _march(None, ("r_knee", "r_foot"))
     # measured: thigh 0.979, shin 0.982 of the truth; 31.9 mm
     assert abs(ratio["r_knee"] - 1.0) <= 0.03
     assert abs(ratio["r_foot"] - 1.0) <= 0.03
@@ -86,6 +82,6 @@ def test_the_shin_follows_the_thigh_as_its_bounds_cannot_show_it(monkeypatch) ->
     monkeypatch.setattr(
         rec, "RobustSettings", functools.partial(RobustSettings, shin_from_thigh=None)
     )
-    ratio_off, err_off = _legs()
+    ratio_off, err_off = _march(None, ("r_foot",))
     assert ratio_off["r_foot"] <= 0.96
     assert err < err_off - 4.0
