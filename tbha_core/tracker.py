@@ -171,35 +171,34 @@ class Tracker:
             & ((np.arange(N_JOINTS) + self.n_steps) % _RESTING_EVERY != 0)
         )
         live = {c: tuple(j for j in idx if not resting[j]) for c, idx in self.colour_idx.items()}
-        # Two stages. First a small window around each block's prediction; a colour whose
-        # blocks all sit well inside their small windows, one each and of their size, is done
-        # (the usual frame: 94 % of the colours, with a third of the pixels). Any other colour
-        # is searched again in the full windows, where the assignment and the distractor
-        # rules decide; both stages give the same centre for a block found whole.
+        # Two stages. First a small window around each steadily tracked block's prediction;
+        # a block that sits well inside its window, alone there and of its size, and in no
+        # other same-coloured joint's window, is done (the usual case: 94 % of the colours
+        # have all their blocks done, with a third of the pixels). Every other joint is
+        # searched again in its full window, where the assignment and the distractor rules
+        # decide among the candidates that are not a block already done; both stages give
+        # the same centre for a block found whole.
         near = self._near_windows(pred)
-        settled: dict[str, list[tuple[int, int, int, int]]] = {}
+        small = {c: [j for j in idx if near[j] is not None] for c, idx in live.items()}
+        rects1 = {c: _merge_rects([w for j in js if (w := near[j])]) for c, js in small.items()}
+        found = self._search(image, {c: rs for c, rs in rects1.items() if rs}, pred)
+        rest: dict[str, tuple[int, ...]] = {}
+        done: dict[str, list[Block]] = {}
         for colour, idx in live.items():
-            small = [w for w in (near[j] for j in idx) if w is not None]
-            if idx and len(small) == len(idx):
-                settled[colour] = small
-        found = self._search(image, {c: _merge_rects(w) for c, w in settled.items()}, pred)
-        wide = []
-        for colour, idx in live.items():
-            blocks = found.get(colour)
-            own = None if blocks is None else self._settled(idx, settled[colour], blocks)
-            if own is None:
-                if idx:
-                    wide.append(colour)
-                continue
-            for j, blk in zip(idx, own, strict=True):
+            own = self._settled(small[colour], near, found.get(colour, []))
+            for j, blk in own.items():
                 self._accept(j, blk, xy, conf)
-        if wide:
+            left = tuple(j for j in idx if j not in own)
+            if left:
+                rest[colour], done[colour] = left, list(own.values())
+        if rest:
             windows = self._windows(pred)
-            wins = {c: [windows[j] for j in live[c]] for c in wide}
+            wins = {c: [windows[j] for j in idx] for c, idx in rest.items()}
             rects = {c: _merge_rects([w for w in ws if w is not None]) for c, ws in wins.items()}
             for colour, blocks in self._search(image, rects, pred).items():
+                blocks = [b for b in blocks if not _inside_any(b.centre, done[colour])]
                 if blocks:
-                    self._assign(live[colour], pred, wins[colour], blocks, xy, conf)
+                    self._assign(rest[colour], pred, wins[colour], blocks, xy, conf)
         self._update(xy, pred)
         return xy, conf
 
@@ -299,25 +298,35 @@ class Tracker:
         return out
 
     def _settled(
-        self, idx: tuple[int, ...], near: list[tuple[int, int, int, int]], blocks: list[Block]
-    ) -> list[Block] | None:
-        """Each of the colour's joints' block if the first stage found them all whole: exactly
-        one candidate per small window, clear of its border, of the block's size, and nothing
-        else of the colour there; otherwise None."""
-        if len(blocks) != len(idx):
-            return None
-        own = []
-        for j, (x0, y0, x1, y1) in zip(idx, near, strict=True):
+        self,
+        idx: list[int],
+        near: list[tuple[int, int, int, int] | None],
+        blocks: list[Block],
+    ) -> dict[int, Block]:
+        """The joints of ``idx`` whose block the first stage found whole: the one candidate in
+        the joint's small window, clear of its border, of the block's size, and inside no
+        other of the colour's small windows (two windows sharing a block: the assignment
+        decides)."""
+        own: dict[int, Block] = {}
+        for j in idx:
+            x0, y0, x1, y1 = near[j]  # type: ignore[misc]
             inside = [b for b in blocks if x0 <= b.centre[0] < x1 and y0 <= b.centre[1] < y1]
             if len(inside) != 1:
-                return None
+                continue
             b = inside[0]
             bx0, by0, bx1, by1 = b.rect
             if b.merged or not (bx0 > x0 and by0 > y0 and bx1 < x1 - 2 and by1 < y1 - 2):
-                return None
+                continue
             if not 0.6 <= b.size / self.size[j] <= 1.6:
-                return None
-            own.append(b)
+                continue
+            cx, cy = b.centre
+            if any(
+                k != j and w[0] <= cx < w[2] and w[1] <= cy < w[3]
+                for k, w in ((k, near[k]) for k in idx)
+                if w is not None
+            ):
+                continue
+            own[j] = b
         return own
 
     def _colour_forms(self, colour: str) -> np.ndarray:
@@ -661,6 +670,12 @@ class Tracker:
         found = np.all(np.isfinite(xy), axis=1)
         self.pos[found] = xy[found]
         return xy, conf
+
+
+def _inside_any(p: tuple[float, float], blocks: list[Block]) -> bool:
+    """Whether point ``p`` lies in the rectangle of any of ``blocks``."""
+    x, y = p
+    return any(b.rect[0] <= x <= b.rect[2] and b.rect[1] <= y <= b.rect[3] for b in blocks)
 
 
 def _merge_rects(rects: list[tuple[int, int, int, int]]) -> list[tuple[int, int, int, int]]:
