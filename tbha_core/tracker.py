@@ -242,7 +242,7 @@ class Tracker:
             return rects
         model = self.models[colour]
         forms = None if model.dark else self._colour_forms(colour)
-        k = 3 if self.block >= 12 else 2  # a block stays 4 px or more across
+        k = min(4, max(2, int(self.block // 4)))  # a block stays 4 px or more across
         grow = int(0.5 * float(np.max(self.size[list(self.colour_idx[colour])]))) + k + 2
         out: list[tuple[int, int, int, int]] = []
         for x0, y0, x1, y1 in rects:
@@ -251,9 +251,9 @@ class Tracker:
                 out.append((x0, y0, x1, y1))
                 continue
             # An exact k-fold shrink (the last k-1 rows and columns of the window at most are
-            # left out of the search): averaging 2x2 for k = 2, bilinear (four of the nine
-            # pixels) for k = 3, OpenCV's fast paths (0.15-0.18 ms for 900x600 pixels;
-            # averaging 3x3 takes 1.3 ms).
+            # left out of the search): averaging 2x2 for k = 2, bilinear (the central four of
+            # the k x k pixels) for k = 3 and 4, OpenCV's fast paths (0.15-0.18 ms for 900x600
+            # pixels at k = 3; averaging 3x3 takes 1.3 ms).
             crop = image[y0 : y0 + k * h, x0 : x0 + k * w]
             how = cv2.INTER_AREA if k == 2 else cv2.INTER_LINEAR
             small = cv2.resize(crop, (w, h), interpolation=how)
