@@ -72,6 +72,9 @@ _REACQUIRE_AREA = (0.3, 3.0)
 #: Confidence of a block cut out of a larger same-coloured region.
 _MERGED_CONFIDENCE = 0.3
 _PARENT_OF_CHILD = np.array([p for p, _ in BONES])
+#: The prediction error a joint starts with (pixels), the weight of each new frame's in the
+#: running mean, and how many of them a small window reaches beyond its block's last extent.
+_MISS0, _MISS_RATE, _MISS_REACH = 2.0, 0.3, 1.2
 
 
 def joints_by_colour(suit: SuitLike) -> dict[str, tuple[str, ...]]:
@@ -105,6 +108,9 @@ class Tracker:
         self.block = max(first.block_size, 3.0)
         self.pos = np.array(first.xy, dtype=float)
         self.vel = np.zeros((N_JOINTS, 2))
+        #: Each joint's recent prediction error (pixels, a running mean over steady frames):
+        #: how far its small window must reach beyond its block.
+        self.miss = np.full(N_JOINTS, _MISS0)
         self.size = np.where(np.isfinite(first.sizes), first.sizes, self.block)
         #: The area (pixels) of each block accepted in the last frame, NaN where none was.
         self.last_area = np.full(N_JOINTS, np.nan)
@@ -280,10 +286,10 @@ class Tracker:
 
     def _near_windows(self, pred: np.ndarray) -> list[tuple[int, int, int, int] | None]:
         """The first stage's small window of each steadily tracked joint: the extent of its
-        block's last region around its centre, plus the prediction's likely error and a
-        margin for the blur band."""
-        speed = np.hypot(self.vel[:, 0], self.vel[:, 1])
-        margin = (0.75 * speed + np.maximum(4.0, 0.2 * self.size))[:, None]
+        block's last region around its centre, plus the prediction's likely error (from its
+        recent errors: a block swinging to and fro at speed is predicted worse than one moving
+        steadily as fast) and a margin for the blur band."""
+        margin = (_MISS_REACH * self.miss + np.maximum(4.0, 0.2 * self.size))[:, None]
         ext = np.where(np.isfinite(self.extent), self.extent, (0.5 * self.size + 2.0)[:, None])
         ext = ext + margin
         ok = (self.lost == 0) & np.isfinite(pred).all(axis=1)
@@ -579,6 +585,8 @@ class Tracker:
         found = np.isfinite(xy).all(axis=1)
         steady = found & (self.lost == 0) & np.isfinite(self.pos).all(axis=1)
         v = xy - self.pos
+        miss = np.hypot(*(xy - pred).T)
+        self.miss[steady] += _MISS_RATE * (miss[steady] - self.miss[steady])
         self.vel[steady] = 0.6 * v[steady] + 0.4 * self.vel[steady]
         self.vel[found & ~steady] = 0.0
         self.pos[found] = xy[found]
