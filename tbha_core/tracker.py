@@ -248,8 +248,11 @@ class Tracker:
             return rects
         model = self.models[colour]
         forms = None if model.dark else self._colour_forms(colour)
-        k = min(4, max(2, int(self.block // 4)))  # a block stays 4 px or more across
-        grow = int(0.5 * float(np.max(self.size[list(self.colour_idx[colour])]))) + k + 2
+        sizes = self.size[list(self.colour_idx[colour])]
+        # the colour's smallest block stays 4 px or more across (at 3 px a partly hidden one
+        # is lost in the shrink: boxing's shoulder, 12.6 px, came back two frames late)
+        k = min(4, max(2, int(min(self.block, float(np.min(sizes))) // 4)))
+        grow = int(0.5 * float(np.max(sizes))) + k + 2
         out: list[tuple[int, int, int, int]] = []
         for x0, y0, x1, y1 in rects:
             w, h = (x1 - x0) // k, (y1 - y0) // k
