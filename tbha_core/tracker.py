@@ -312,21 +312,28 @@ class Tracker:
         near: list[tuple[int, int, int, int] | None],
         blocks: list[Block],
     ) -> dict[int, Block]:
-        """The joints of ``idx`` whose block the first stage found whole: the one candidate in
-        the joint's small window, clear of its border, of the block's size, and inside no
-        other of the colour's small windows (two windows sharing a block: the assignment
-        decides)."""
+        """The joints of ``idx`` whose block the first stage found whole: the one candidate
+        clear of the joint's small window's border, of the block's size, and inside no other
+        of the colour's small windows (two windows sharing a block: the assignment decides).
+        Candidates cut by the border beside it are parts of something reaching in from
+        outside the window (a same-coloured poster behind the shoulder), not the block."""
         own: dict[int, Block] = {}
         for j in idx:
             x0, y0, x1, y1 = near[j]  # type: ignore[misc]
-            inside = [b for b in blocks if x0 <= b.centre[0] < x1 and y0 <= b.centre[1] < y1]
-            if len(inside) != 1:
+            clear = [
+                b
+                for b in blocks
+                if x0 <= b.centre[0] < x1
+                and y0 <= b.centre[1] < y1
+                and b.rect[0] > x0
+                and b.rect[1] > y0
+                and b.rect[2] < x1 - 2
+                and b.rect[3] < y1 - 2
+            ]
+            if len(clear) != 1:
                 continue
-            b = inside[0]
-            bx0, by0, bx1, by1 = b.rect
-            if b.merged or not (bx0 > x0 and by0 > y0 and bx1 < x1 - 2 and by1 < y1 - 2):
-                continue
-            if not 0.6 <= b.size / self.size[j] <= 1.6:
+            b = clear[0]
+            if b.merged or not 0.6 <= b.size / self.size[j] <= 1.6:
                 continue
             cx, cy = b.centre
             if any(
