@@ -1,9 +1,10 @@
 """The tracker's per-frame state (method.md §3): one instance follows every block of a clip.
 
 :class:`Tracker` holds each joint's position, velocity, block size and colour model and, for a
-new frame, finds each block near its prediction: first in a small window just around its last
-region, then, for a colour not found whole there, in the full window where candidates are
-given out by an assignment; a lost block is searched within reach of its tracked ancestor,
+new frame, finds each block near its prediction: first in a small window around its last
+region, as far beyond it as the block has lately been mispredicted, then, for a joint whose
+block is not found whole there, in the full window where the candidates that no joint took
+in the first stage are given out by an assignment; a lost block is searched within reach of its tracked ancestor,
 shrunk first when that window is large (a limb's block lost for long, on every second frame
 only). :mod:`tbha_core.tracking` runs it over a clip.
 """
