@@ -4,9 +4,9 @@
 new frame, finds each block near its prediction: first in a small window around its last
 region, as far beyond it as the block has lately been mispredicted, then, for a joint whose
 block is not found whole there, in the full window where the candidates that no joint took
-in the first stage are given out by an assignment; a lost block is searched within reach of its tracked ancestor,
-shrunk first when that window is large (a limb's block lost for long, on every second frame
-only). :mod:`tbha_core.tracking` runs it over a clip.
+in the first stage are given out by an assignment; a lost block is searched within reach of
+its tracked ancestor, shrunk first when that window is large (a limb's block lost for long,
+on every second frame only). :mod:`tbha_core.tracking` runs it over a clip.
 """
 
 from __future__ import annotations
