@@ -217,7 +217,8 @@ class Tracker:
     ) -> dict[str, list[Block]]:
         """Candidate blocks of each colour in its rectangles. The fabric colours' memberships
         are computed in one batch (tbha_core.colour.membership_windows)."""
-        rects = {c: self._coarse_first(image, c, rs) for c, rs in rects.items()}
+        shrunk = self._shrunk(image, rects)
+        rects = {c: self._coarse_first(image, c, rs, shrunk) for c, rs in rects.items()}
         jobs = [
             (rect, self._colour_forms(colour))
             for colour, rs in rects.items()
@@ -237,22 +238,59 @@ class Tracker:
             out[colour] = self._candidates(colour, self.colour_idx[colour], rs, weights, pred)
         return out
 
+    def _shrink_factor(self, colour: str) -> int:
+        """How many times a colour's wide windows are shrunk for the coarse search: the
+        colour's smallest block stays 4 px or more across, 5 at k = 4 (boxing's partly hidden
+        12.6 px shoulder block, shrunk 4 times, came back two frames late; its 17 px hip
+        block was lost for five frames, depending on where the 4 x 4 cells fell)."""
+        side = min(self.block, float(np.min(self.size[list(self.colour_idx[colour])])))
+        return 4 if side >= 20.0 else 3 if side >= 12.0 else 2
+
+    def _shrunk(
+        self, image: np.ndarray, rects: Mapping[str, list[tuple[int, int, int, int]]]
+    ) -> dict[int, tuple[int, int, np.ndarray]]:
+        """The frame shrunk once for all the colours' wide windows of one shrink factor:
+        ``k -> (x0, y0, small)``, ``small`` covering the windows' bounding box (its corner on
+        the k-pixel grid), for each ``k`` whose windows overlap enough that one shrink of
+        their box costs less than one of each (a turn: every colour searching the same room
+        for its hidden blocks, 4-5 wide windows a frame)."""
+        limit = _COARSE_AREA * self.block**2
+        wide: dict[int, list[tuple[int, int, int, int]]] = {}
+        for colour, rs in rects.items():
+            big = [r for r in rs if (r[2] - r[0]) * (r[3] - r[1]) > limit]
+            if big:
+                wide.setdefault(self._shrink_factor(colour), []).extend(big)
+        out: dict[int, tuple[int, int, np.ndarray]] = {}
+        for k, rs in wide.items():
+            if len(rs) < 2:
+                continue
+            x0, y0 = (min(r[0] for r in rs) // k) * k, (min(r[1] for r in rs) // k) * k
+            w = (max(r[2] for r in rs) - x0) // k
+            h = (max(r[3] for r in rs) - y0) // k
+            if w * h * k * k > sum((r[2] - r[0]) * (r[3] - r[1]) for r in rs):
+                continue
+            out[k] = (x0, y0, _shrink(image[y0 : y0 + k * h, x0 : x0 + k * w], k))
+        return out
+
     def _coarse_first(
-        self, image: np.ndarray, colour: str, rects: list[tuple[int, int, int, int]]
+        self,
+        image: np.ndarray,
+        colour: str,
+        rects: list[tuple[int, int, int, int]],
+        shrunk: Mapping[int, tuple[int, int, np.ndarray]],
     ) -> list[tuple[int, int, int, int]]:
         """``rects`` with each large one (a lost block's search, up to half the frame)
         replaced by the parts of it where a search of the window shrunk ``k`` times finds
         something of the colour, each grown by half a block and a margin: about 1/k² of the
-        pixels, and the same candidates at full resolution within those parts."""
+        pixels, and the same candidates at full resolution within those parts. The shrunk
+        window is cut from ``shrunk`` where it holds this ``k``."""
         limit = _COARSE_AREA * self.block**2
         if all((x1 - x0) * (y1 - y0) <= limit for x0, y0, x1, y1 in rects):
             return rects
         model = self.models[colour]
         forms = None if model.dark else self._colour_forms(colour)
         sizes = self.size[list(self.colour_idx[colour])]
-        # the colour's smallest block stays 4 px or more across (at 3 px a partly hidden one
-        # is lost in the shrink: boxing's shoulder, 12.6 px, came back two frames late)
-        k = min(4, max(2, int(min(self.block, float(np.min(sizes))) // 4)))
+        k = self._shrink_factor(colour)
         grow = int(0.5 * float(np.max(sizes))) + k + 2
         out: list[tuple[int, int, int, int]] = []
         for x0, y0, x1, y1 in rects:
@@ -260,13 +298,16 @@ class Tracker:
             if (x1 - x0) * (y1 - y0) <= limit or w < 2 or h < 2:
                 out.append((x0, y0, x1, y1))
                 continue
-            # An exact k-fold shrink (the last k-1 rows and columns of the window at most are
-            # left out of the search): averaging 2x2 for k = 2, bilinear (the central four of
-            # the k x k pixels) for k = 3 and 4, OpenCV's fast paths (0.15-0.18 ms for 900x600
-            # pixels at k = 3; averaging 3x3 takes 1.3 ms).
-            crop = image[y0 : y0 + k * h, x0 : x0 + k * w]
-            how = cv2.INTER_AREA if k == 2 else cv2.INTER_LINEAR
-            small = cv2.resize(crop, (w, h), interpolation=how)
+            ox, oy = x0, y0  # the frame pixel of the shrunk window's corner
+            if k in shrunk:
+                # the shared shrink's cells inside the window (its corner moved onto the
+                # k-pixel grid, at most k - 1 pixels in)
+                sx0, sy0, whole = shrunk[k]
+                i0, j0 = -((sx0 - x0) // k), -((sy0 - y0) // k)  # ceil((x0 - sx0) / k)
+                small = whole[j0 : (y1 - sy0) // k, i0 : (x1 - sx0) // k]
+                ox, oy = sx0 + k * i0, sy0 + k * j0
+            else:
+                small = _shrink(image[y0 : y0 + k * h, x0 : x0 + k * w], k)
             coarse = membership_bgr(small, model, self.gains, self.white_level, forms=forms)
             found = find_blocks(
                 coarse,
@@ -280,10 +321,10 @@ class Tracker:
                 bx0, by0, bx1, by1 = b.rect
                 out.append(
                     (
-                        max(x0, x0 + k * int(bx0) - grow),
-                        max(y0, y0 + k * int(by0) - grow),
-                        min(x1, x0 + k * (int(bx1) + 1) + grow),
-                        min(y1, y0 + k * (int(by1) + 1) + grow),
+                        max(x0, ox + k * int(bx0) - grow),
+                        max(y0, oy + k * int(by0) - grow),
+                        min(x1, ox + k * (int(bx1) + 1) + grow),
+                        min(y1, oy + k * (int(by1) + 1) + grow),
                     )
                 )
         return _merge_rects(out)
@@ -689,6 +730,16 @@ class Tracker:
         found = np.all(np.isfinite(xy), axis=1)
         self.pos[found] = xy[found]
         return xy, conf
+
+
+def _shrink(crop: np.ndarray, k: int) -> np.ndarray:
+    """``crop`` shrunk exactly k times (its last k - 1 rows and columns at most are left
+    out): averaging 2x2 for k = 2, bilinear (the central four of the k x k pixels) for k = 3
+    and 4, OpenCV's fast paths (0.15-0.18 ms for 900x600 pixels at k = 3; averaging 3x3
+    takes 1.3 ms)."""
+    h, w = crop.shape[0] // k, crop.shape[1] // k
+    how = cv2.INTER_AREA if k == 2 else cv2.INTER_LINEAR
+    return cv2.resize(crop, (w, h), interpolation=how)
 
 
 def _inside_any(p: tuple[float, float], blocks: list[Block]) -> bool:
