@@ -107,3 +107,33 @@ def test_a_small_window_reaches_as_far_as_the_block_is_mispredicted() -> None:
     side = float(tk.size[r])
     assert steady[2] - steady[0] < side + 2 * 9  # the block and its ring, plus ~4-5 px a side
     assert (zigzag[3] - zigzag[1]) - (steady[3] - steady[1]) > 8
+
+
+def test_blocks_hidden_together_come_back_through_one_shared_coarse_shrink() -> None:
+    # Five blocks of five colours hidden at once for 20 frames (a turn): their wide windows
+    # overlap, the frame is shrunk once for all of them, and each block is taken back at
+    # most _RESTING_EVERY - 1 frames after it shows again, where it is.
+    from tbha_core.tracker import _RESTING_EVERY
+
+    names = ("r_elbow", "l_elbow", "r_knee", "l_knee", "l_hand")
+    truth = moving_positions(40)
+    hidden = {i: names for i in range(5, 25)}
+    video = FakeVideo(truth, hidden=hidden)
+    tk = _tracker(video)
+    shared: list[int] = []
+    shrunk = tk._shrunk
+
+    def spy(image, rects):  # type: ignore[no-untyped-def]
+        out = shrunk(image, rects)
+        shared.append(len(out))
+        return out
+
+    tk._shrunk = spy  # type: ignore[method-assign]
+    xy = np.array([tk.step(video.frame(i))[0] for i in range(1, 40)])
+    assert max(shared) >= 1, "the wide windows were never shrunk together"
+    back = 25 + _RESTING_EVERY - 1
+    for name in names:
+        j = INDEX[name]
+        assert not np.isfinite(xy[4:24, j]).any()  # frames 5..24: hidden
+        err = np.linalg.norm(xy[back - 1 :, j] - truth[back:, j], axis=1)
+        assert np.all(err < 1.0), (name, err)
