@@ -132,23 +132,26 @@ def find_blocks(
     if n <= 1:
         return []
     areas = stats[1:, cv2.CC_STAT_AREA]
-    order = np.argsort(-areas)[:max_blocks] + 1
+    order = (np.argsort(-areas)[:max_blocks] + 1).tolist()
+    rows = stats.tolist()
     h, w = weights.shape
     ox, oy = offset
+    # where a component's grown ring may reach: the background and the component itself
+    # (other components are kept out of it)
+    free = (labels == 0).view(np.uint8) if n > 2 else None
     out: list[Block] = []
     for k in order:
-        npx = int(stats[k, cv2.CC_STAT_AREA])
+        bx, by, bw, bh, npx = rows[k]
         if npx < min_pixels:
             break
-        bx, by, bw, bh = (int(v) for v in stats[k, :4])
         # Work in the component's box grown by 2 px, to catch its soft edge.
         x0, y0 = max(0, bx - 2), max(0, by - 2)
         x1, y1 = min(w, bx + bw + 2), min(h, by + bh + 2)
         lab = labels[y0:y1, x0:x1]
         comp = lab if single else (lab == k).view(np.uint8)
         grown = cv2.dilate(comp, _KERNEL3, iterations=2)
-        if n > 2:
-            grown[(lab != k) & (lab != 0)] = 0  # keep other components out of the ring
+        if free is not None:
+            np.bitwise_and(grown, free[y0:y1, x0:x1] | comp, out=grown)
         wsub = weights[y0:y1, x0:x1] * grown
         m = cv2.moments(wsub)
         if m["m00"] <= 0:
