@@ -734,8 +734,9 @@ class Tracker:
 
 def _shrink(crop: np.ndarray, k: int) -> np.ndarray:
     """``crop`` shrunk exactly k times (its last k - 1 rows and columns at most are left
-    out): averaging 2x2 for k = 2, bilinear (the central four of the k x k pixels) for k = 3
-    and 4, OpenCV's fast paths (0.15-0.18 ms for 900x600 pixels at k = 3; averaging 3x3
+    out), each k x k cell to one pixel: its 2 x 2 average for k = 2, its centre pixel for
+    k = 3 and the average of its central 2 x 2 for k = 4 (bilinear sampling at the cell's
+    centre), OpenCV's fast paths (0.15-0.18 ms for 900x600 pixels at k = 3; averaging 3x3
     takes 1.3 ms)."""
     h, w = crop.shape[0] // k, crop.shape[1] // k
     how = cv2.INTER_AREA if k == 2 else cv2.INTER_LINEAR
