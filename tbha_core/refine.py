@@ -156,6 +156,7 @@ class _Problem:
         arms = np.array(_ARMS)
         group = np.asarray(BONE_GROUP)
         upper, fore = groups0[group[arms[:, 1]]], groups0[group[arms[:, 2]]]
+        self.reach_upper, self.reach_fore = upper[self.reach_arm], fore[self.reach_arm]
         bend = np.cos(np.radians(settings.unseen_flexion_deg))
         self.reach_d = np.sqrt(upper**2 + fore**2 + 2 * upper * fore * bend)[self.reach_arm]
         self.reach_s, self.reach_h = arms[self.reach_arm, 0], arms[self.reach_arm, 2]
@@ -424,7 +425,7 @@ def refine_clip(
         reach = None
     prob = _Problem(uv, weight, f, cx, cy, fps, groups0, span0, settings, refine_focal, reach)
     if prob.reach_f.size:
-        points0 = _bent(points0, prob, groups0)
+        points0 = _bent(points0, prob)
     x0 = prob.pack(points0, groups0, rigid0)
     lb = np.full(prob.n_var, -np.inf)
     lb[2 : prob.nx : 3] = 0.05  # in front of the camera (z is the third parameter either way)
@@ -460,7 +461,7 @@ def refine_clip(
     return RefineResult(P, g, r, f_out, float(sol.cost), initial, int(sol.nfev), dt, rms)
 
 
-def _bent(points: np.ndarray, prob: _Problem, groups: np.ndarray) -> np.ndarray:
+def _bent(points: np.ndarray, prob: _Problem) -> np.ndarray:
     """``points`` with each reach-held arm started bent: the hand moved along its line of
     sight to the assumed reach from the shoulder (the root nearer the camera), the elbow
     below the shoulder-hand line where both bones fit. An unseen elbow starts nearly on
@@ -470,9 +471,7 @@ def _bent(points: np.ndarray, prob: _Problem, groups: np.ndarray) -> np.ndarray:
     f, arm = prob.reach_f, prob.reach_arm
     arms = np.array(_ARMS)
     S, H = out[f, arms[arm, 0]], out[f, arms[arm, 2]]
-    group = np.asarray(BONE_GROUP)
-    upper = groups[group[arms[arm, 1]]]
-    fore = groups[group[arms[arm, 2]]]
+    upper, fore = prob.reach_upper, prob.reach_fore
     ray = H / np.linalg.norm(H, axis=-1, keepdims=True)
     rs = np.sum(ray * S, axis=-1)
     disc = rs**2 - np.sum(S * S, axis=-1) + prob.reach_d**2

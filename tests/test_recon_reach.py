@@ -77,7 +77,7 @@ def test_bent_start_keeps_the_bones_and_the_hands_line_of_sight() -> None:
     straight = pose.copy()
     straight[:, e] = straight[:, s] + group[e] * toward
     straight[:, h] = straight[:, e] + group[h] * toward
-    out = _bent(straight, prob, g0)
+    out = _bent(straight, prob)
     assert np.allclose(np.linalg.norm(out[:, e] - out[:, s], axis=-1), group[e], atol=1e-9)
     assert np.allclose(np.linalg.norm(out[:, h] - out[:, e], axis=-1), group[h], atol=1e-9)
     assert np.allclose(np.linalg.norm(out[:, h] - out[:, s], axis=-1), prob.reach_d[:5])
