@@ -569,7 +569,7 @@ class Video:
             return frame
 
     def iter_frames(
-        self, start: int = 0, stop: int | None = None, *, prefetch: int = 4
+        self, start: int = 0, stop: int | None = None, *, prefetch: int = 8
     ) -> Iterator[tuple[int, np.ndarray]]:
         """Yield ``(index, frame)`` for ``start <= index < stop`` in order, at decode speed.
 
@@ -656,17 +656,26 @@ _DONE = object()
 def _threaded(
     path: Path, timing: _Timing | None, start: int, stop: int, prefetch: int
 ) -> Iterator[tuple[int, np.ndarray]]:
-    q: queue.Queue[object] = queue.Queue(maxsize=prefetch)
-    halt = threading.Event()
+    """Frames decoded ahead by a thread, handed over with as few thread switches as it can.
 
-    def put(item: object) -> bool:
-        while not halt.is_set():
-            try:
-                q.put(item, timeout=0.05)
-                return True
-            except queue.Full:
-                continue
-        return False
+    Each time the decoding thread runs Python (a wake-up, the end of a decode) while the
+    consumer computes, the consumer waits for the interpreter lock and then for the OS to
+    wake it: on a two-core machine tracking ran 0.15-0.3 ms a frame slower beside the
+    decoder than on frames in memory. So the decoder does not wake once a frame: when
+    ``prefetch`` frames wait it sleeps until the consumer has left half of them or fewer,
+    then decodes the other half in one run (one wake-up per ``prefetch // 2`` frames), and
+    both sides use C-level queues. Inside ``track`` (medians of 4 x 7 runs, against a
+    ``queue.Queue`` and a wake-up a frame): blur-kick 1.73 -> 1.67 ms a frame, boxing
+    1.80 -> 1.77, cluttered-jacks 1.77 -> 1.77; over the tracker's step alone, boxing
+    1.64 -> 1.55.
+    """
+    frames: queue.SimpleQueue[object] = queue.SimpleQueue()
+    wake: queue.SimpleQueue[None] = queue.SimpleQueue()
+    low = prefetch // 2  # the consumer wakes the decoder when this many frames still wait
+    # counts only their own thread writes (the interpreter lock makes each read whole)
+    made = [0]
+    taken = [0]
+    halt = threading.Event()
 
     def work() -> None:
         try:
@@ -674,22 +683,30 @@ def _threaded(
             # threading spends about twice the CPU per frame for no gain in throughput here
             # (720p MPEG-4: 1.14 ms of CPU per frame single-threaded, 2.30 ms threaded).
             for item in _decode_range(path, timing, start, stop, threads=1):
-                if not put(item):
+                while made[0] - taken[0] >= prefetch and not halt.is_set():
+                    wake.get()  # a stale token only makes the loop test again
+                if halt.is_set():
                     return
+                frames.put(item)
+                made[0] += 1
         except Exception as exc:  # handed to the consumer, re-raised there
-            put(exc)
-        put(_DONE)
+            frames.put(exc)
+        frames.put(_DONE)
 
     worker = threading.Thread(target=work, name=f"decode:{path.name}", daemon=True)
     worker.start()
     try:
         while True:
-            item = q.get()
+            item = frames.get()
             if item is _DONE:
                 return
             if isinstance(item, Exception):
                 raise item
+            taken[0] += 1
+            if made[0] - taken[0] == low:
+                wake.put(None)
             yield item  # type: ignore[misc]
     finally:
         halt.set()
+        wake.put(None)
         worker.join()

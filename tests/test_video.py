@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import random
 import threading
+import time
 import wave
 from pathlib import Path
 
@@ -243,6 +244,47 @@ def test_leaving_iteration_early_stops_the_decoder_thread() -> None:
             if i == 3:
                 break
     assert not [t for t in threading.enumerate() if t.name.startswith("decode:")]
+
+
+def test_every_prefetch_hands_over_every_frame_and_stays_bounded(
+    truth: dict, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The decoder sleeps while ``prefetch`` frames wait and is woken at half of them: each
+    queue length hands over every frame in order (1 was a deadlock while the wake-up waited
+    for a frame count it never reached) and never decodes more than ``prefetch`` ahead of the
+    consumer (one more in the decoder's hands, one in the consumer's)."""
+    frames = truth[DEMO][:24]
+    decoded = [0]
+    read = video_mod._Decoder.read
+
+    def counting(self: video_mod._Decoder) -> np.ndarray | None:
+        decoded[0] += 1
+        return read(self)
+
+    monkeypatch.setattr(video_mod._Decoder, "read", counting)
+    with open_video(DEMO) as v:
+        for prefetch in (1, 2, 3, 8):
+            got: list[tuple[int, np.ndarray]] = []
+            ahead: list[int] = []
+            decoded[0] = 0
+
+            def consume(
+                prefetch: int = prefetch,
+                got: list[tuple[int, np.ndarray]] = got,
+                ahead: list[int] = ahead,
+            ) -> None:
+                for i, f in v.iter_frames(0, len(frames), prefetch=prefetch):
+                    time.sleep(0.02)  # a consumer slower than the decoder (5 ms a frame)
+                    ahead.append(decoded[0] - (i + 1))
+                    got.append((i, f))
+
+            worker = threading.Thread(target=consume, daemon=True)
+            worker.start()
+            worker.join(timeout=30)
+            assert not worker.is_alive(), f"prefetch={prefetch}: the hand-over hung"
+            assert [i for i, _ in got] == list(range(len(frames))), f"prefetch={prefetch}"
+            assert all(np.array_equal(f, frames[i]) for i, f in got)
+            assert max(ahead) <= prefetch + 1, f"prefetch={prefetch}: {max(ahead)} ahead"
 
 
 def test_bad_indices_and_closed_video() -> None:
