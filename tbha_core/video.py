@@ -663,7 +663,7 @@ def _threaded(
     wake it: on a two-core machine tracking ran 0.15-0.3 ms a frame slower beside the
     decoder than on frames in memory. So the decoder does not wake once a frame: when
     ``prefetch`` frames wait it sleeps until the consumer has left half of them or fewer,
-    then decodes the other half in one run (one wake-up per ``prefetch // 2`` frames), and
+    then decodes until ``prefetch`` wait again (one wake-up per half a queue of frames), and
     both sides use C-level queues. Inside ``track`` (medians of 4 x 7 runs, against a
     ``queue.Queue`` and a wake-up a frame): blur-kick 1.73 -> 1.67 ms a frame, boxing
     1.80 -> 1.77, cluttered-jacks 1.77 -> 1.77; over the tracker's step alone, boxing

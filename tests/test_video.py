@@ -250,9 +250,9 @@ def test_every_prefetch_hands_over_every_frame_and_stays_bounded(
     truth: dict, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The decoder sleeps while ``prefetch`` frames wait and is woken at half of them: each
-    queue length hands over every frame in order (1 was a deadlock while the wake-up waited
-    for a frame count it never reached) and never decodes more than ``prefetch`` ahead of the
-    consumer (one more in the decoder's hands, one in the consumer's)."""
+    queue length hands over every frame in order (at 1, a wake-up at ``max(1, prefetch //
+    2)`` frames left would never come) and the decoder is never further ahead of the
+    consumer than ``prefetch`` frames queued and the one it has in hand."""
     frames = truth[DEMO][:24]
     decoded = [0]
     read = video_mod._Decoder.read
