@@ -24,7 +24,7 @@ from scipy.spatial.transform import Rotation
 
 from tbha_core.calibration import calibrate, focal_prior
 from tbha_core.demo import demo_settings
-from tbha_core.metrics import errors_2d, mpjpe_mm
+from tbha_core.metrics import errors_2d, known_share, mpjpe_mm
 from tbha_core.motion import Motion
 from tbha_core.motion_io import load_motion
 from tbha_core.reconstruction import ReconstructOptions, reconstruct
@@ -262,10 +262,11 @@ def run_case(name: str, do_3d: bool) -> dict[str, float]:
                     tracks, cal.camera, height=height, options=ReconstructOptions(method=method)
                 )
                 mm = mpjpe_mm(pts.xyz, truth.joints3d[tracks.frames])
+                known = known_share(pts.xyz)
             except Exception as exc:  # a failure is a result here: print it, go on
-                mm = float("nan")
+                mm = known = float("nan")
                 line += f"  3D failed: {exc}"
-            line += f"  MPJPE {mm:6.1f} mm"
+            line += f"  MPJPE {mm:6.1f} mm ({100 * known:3.0f}% known)"
             out[f"{method}_mm"] = mm
         out[f"{method}_median"] = e["median_px"]
         out[f"{method}_p95"] = e["p95_px"]

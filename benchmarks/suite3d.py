@@ -37,7 +37,7 @@ from suite import CASES  # noqa: E402
 
 from tbha_core.calibration import calibrate, focal_prior  # noqa: E402
 from tbha_core.camera import Camera  # noqa: E402
-from tbha_core.metrics import mpjpe_mm  # noqa: E402
+from tbha_core.metrics import known_share, mpjpe_mm  # noqa: E402
 from tbha_core.reconstruction import ReconstructOptions, reconstruct  # noqa: E402
 from tbha_core.render.body import estimate_height  # noqa: E402
 from tbha_core.suit import default_suit  # noqa: E402
@@ -136,11 +136,13 @@ def run_case(name: str, methods: list[str], split: bool) -> dict[str, float]:
                 cells.append(f"truth2d+{key} {out[key]:6.1f}")
         t0 = time.perf_counter()
         try:
-            out[method] = mpjpe_mm(solve(tracks, None, height, method), want)
+            xyz = solve(tracks, None, height, method)
+            out[method], known = mpjpe_mm(xyz, want), known_share(xyz)
         except Exception as exc:
-            out[method] = float("nan")
+            out[method] = known = float("nan")
             print(f"  {name} {method}: {exc}")
-        cells.append(f"{method} {out[method]:6.1f} ({time.perf_counter() - t0:4.1f} s)")
+        took = time.perf_counter() - t0
+        cells.append(f"{method} {out[method]:6.1f} ({100 * known:3.0f}% known, {took:4.1f} s)")
     print(f"{name:<20}" + "  ".join(cells), flush=True)
     return out
 

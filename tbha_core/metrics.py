@@ -70,6 +70,13 @@ def mpjpe_mm(pred: np.ndarray, truth: np.ndarray) -> float:
     return float(np.nanmean(err))
 
 
+def known_share(pred: np.ndarray) -> float:
+    """The share (0..1) of joint-frames that ``pred`` (F, 16, 3) gives (not NaN): MPJPE counts
+    only those, so a reconstruction that leaves more unknown must say so beside it."""
+    p = np.asarray(pred, dtype=float)
+    return float(np.mean(np.all(np.isfinite(p), axis=-1))) if p.size else 0.0
+
+
 def errors_2d(
     pred_xy: np.ndarray,
     truth_xy: np.ndarray,

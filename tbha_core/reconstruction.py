@@ -154,6 +154,29 @@ def rigid_bones(xyz: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return out
 
 
+def _drop_orphans(xyz: np.ndarray, flags: np.ndarray) -> None:
+    """NaN (flag MISSING), in place, every limb joint and the head in the frames where their
+    limb's root on the torso (shoulder, hip joint, neck) is NaN.
+
+    A limb's depth is measured from its root's: with the root unknown it has none, whatever
+    its 2D. The actor's back to the camera hides every block but the hair, and a head placed
+    beside a torso filled in over a long gap was on average 0.36 m off the truth (h-hops-far,
+    57 of 151 frames). A limb whose middle joint alone is unknown (an elbow hidden through a
+    boxer's guard) keeps its hand: the reconstruction places the elbow from the skeleton's
+    constraints, and the hand is what a punch is about.
+    """
+    torso = set(TORSO_JOINTS)
+    for j in range(N_JOINTS):  # parents come first
+        root = PARENT[j]
+        if root < 0 or j in torso:
+            continue
+        while root not in torso:
+            root = PARENT[root]
+        orphan = np.isnan(xyz[:, root, 0]) & ~np.isnan(xyz[:, j, 0])
+        xyz[orphan, j] = np.nan
+        flags[orphan, j] |= np.uint8(PointFlag.MISSING)
+
+
 def reconstruct(
     tracks: Tracks2D,
     camera: Camera,
@@ -167,8 +190,9 @@ def reconstruct(
 
     height: the actor's stature in metres; it sets the scale (one camera cannot).
     Flags: MISSING where the joint was not tracked (INTERPOLATED too where the gap was short
-    enough to fill, else the point is NaN), BONE_ADJUSTED where the ray missed its bone
-    sphere, AMBIGUOUS where the two depth roots were too close to tell apart.
+    enough to fill, else the point is NaN) or its limb's root on the torso is NaN (then it is
+    NaN too: a limb's depth is measured from its root's), BONE_ADJUSTED where the ray missed
+    its bone sphere, AMBIGUOUS where the two depth roots were too close to tell apart.
     ``meta`` holds a small report (method, bones lengthened, ambiguities, refinement cost,
     focal length, seconds).
     """
@@ -244,6 +268,8 @@ def reconstruct(
         short[:, torso] |= lost[:, torso] & ((seen[:, None] - observed[:, torso]) >= 4)
     flags[short] |= np.uint8(PointFlag.INTERPOLATED)
     xyz[lost & ~short] = np.nan
+    if options.method != "paper":
+        _drop_orphans(xyz, flags)
     never = ~observed.any(axis=0)
     if never.any():
         meta["never_tracked"] = [JOINTS[j] for j in np.flatnonzero(never)]

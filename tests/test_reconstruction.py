@@ -230,6 +230,28 @@ def test_points_carry_flags_lengths_and_a_report(short_scene) -> None:  # type: 
     assert np.nanmean(pts.xyz[:, INDEX["head"], 1] - pts.xyz[:, INDEX["r_foot"], 1]) > 1.0
 
 
+def test_limbs_are_unknown_where_their_root_on_the_torso_is(short_scene) -> None:  # type: ignore[no-untyped-def]
+    """The actor's back to the camera: only the hair seen, no torso, so no head either; an
+    elbow hidden alone keeps its hand, which the skeleton's constraints still place."""
+    m, tracks, cam = short_scene
+    xy, conf, state = tracks.xy.copy(), tracks.confidence.copy(), tracks.state.copy()
+    body = [j for j in range(N_JOINTS) if j != INDEX["head"]]
+    xy[22:45, body], conf[22:45, body], state[22:45, body] = np.nan, 0.0, JointState.MISSING
+    e, h = INDEX["l_elbow"], INDEX["l_hand"]
+    xy[0:15, e], conf[0:15, e], state[0:15, e] = np.nan, 0.0, JointState.MISSING
+    t2 = Tracks2D(tracks.frames, xy, conf, state, tracks.image_size, tracks.fps)
+    pts = reconstruct(t2, cam, options=ReconstructOptions(max_gap_frames=10))
+    head = INDEX["head"]
+    assert np.all(np.isfinite(pts.xyz[:22, head]))
+    assert np.all(np.isnan(pts.xyz[22:45])), "every joint is unknown with the torso unknown"
+    assert np.all(pts.flags[22:45, head] & PointFlag.MISSING)
+    assert np.all(pts.confidence[22:45, head] == 0.0)
+    assert np.all(np.isnan(pts.xyz[0:15, e])) and np.all(np.isfinite(pts.xyz[0:15, h]))
+    assert not np.any(pts.flags[0:15, h] & PointFlag.MISSING)
+    # where it is given, the hand is where the motion's hand is (one similarity per clip)
+    assert mpjpe_mm(pts.xyz[:15], m.positions[:15]) < 60.0
+
+
 def test_paper_method_flags_lengthened_bones(short_scene) -> None:  # type: ignore[no-untyped-def]
     m, tracks, cam = short_scene
     pts = reconstruct(tracks, cam, options=ReconstructOptions(method="paper"))
