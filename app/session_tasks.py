@@ -328,10 +328,12 @@ class SessionTasks:
         if self.retracking or "track" in self._tasks:
             return  # runs when they are done (_next_retrack / _tracked)
         tracks, settings = s.tracks, s.settings
+        video = s.video.path if s.video is not None else None
         task = self._task(
             "reconstruct",
             "Building the 3D skeleton",
-            lambda t: reconstruct_points(tracks, settings, progress=t.report, cancel=t.token),
+            lambda t: reconstruct_points(tracks, settings, video=video, progress=t.report,
+                                         cancel=t.token),
         )
 
         def done(result: tuple[Any, Any]) -> None:

@@ -224,14 +224,20 @@ def track_in_chunks(
     return out
 
 
-def reconstruct_points(tracks: Tracks2D, settings: Any, *, progress: Progress | None = None,
+def reconstruct_points(tracks: Tracks2D, settings: Any, *, video: Any = None,
+                       progress: Progress | None = None,
                        cancel: CancelToken | None = None) -> tuple[Any, Any]:
-    """Calibrate the camera from the tracks and build the 3D joints: ``(points, camera)``."""
+    """Calibrate the camera from the tracks and build the 3D joints: ``(points, camera)``.
+
+    ``video`` (a path): the clip, whose first tracked frame shows the room's verticals for
+    the camera's pitch (:mod:`tbha_core.vertical`), as ``tbha run`` measures it."""
     from tbha_core.calibration import calibrate, focal_prior
+    from tbha_core.vertical import camera_pitch
+    from tbha_core.video import open_video
 
     if not reconstruction_available():
         raise TbhaError("3D reconstruction is not in this build of TBHA yet")
-    from tbha_core.reconstruction import reconstruct
+    from tbha_core.reconstruction import ReconstructOptions, reconstruct
 
     w, h = tracks.image_size
     prior = focal_prior(w, h, focal_mm=settings.focal_mm, sensor_mm=settings.sensor_mm,
@@ -239,10 +245,19 @@ def reconstruct_points(tracks: Tracks2D, settings: Any, *, progress: Progress | 
     if progress is not None:
         progress(0, 1, "calibrating")
     cal = calibrate(tracks, height=settings.height, prior=prior, method=settings.calibration)
+    room = None
+    if video is not None:
+        try:
+            with open_video(video) as v:
+                room = np.array(v.frame(int(tracks.frames[0])))
+        except TbhaError as exc:  # the pitch's prior stands; the 3D does not need the frame
+            log.warning("camera pitch not measured: %s", exc)
+    pitch, line = camera_pitch(room, tracks.xy[0], cal.camera)
+    log.info("%s", line)
     if cancel is not None:
         cancel.raise_if_cancelled()
     points = reconstruct(tracks, cal.camera, height=settings.height, progress=progress,
-                         cancel=cancel)
+                         cancel=cancel, options=ReconstructOptions(pitch_deg=pitch))
     return points, points.camera or cal.camera  # levelled with the points
 
 

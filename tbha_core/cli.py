@@ -88,6 +88,26 @@ def _add_calibration_args(p: argparse.ArgumentParser) -> None:
         choices=("auto", "tsai", "prior"),
         help="auto: pose from the prior, Tsai reported (default); tsai: the paper's method",
     )
+    g.add_argument(
+        "--pitch",
+        type=_pitch_arg,
+        metavar="DEG",
+        help="how far the camera looks down, degrees (default: measured from the room's "
+        "vertical lines, else 5)",
+    )
+
+
+def _pitch_arg(text: str) -> float:
+    """``--pitch`` value: degrees down from level (negative: looking up)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected degrees, e.g. 10, got {text!r}") from None
+    if not -60.0 <= v <= 80.0:
+        raise argparse.ArgumentTypeError(
+            f"expected -60 to 80 degrees down from level (negative: looking up), got {v:g}"
+        )
+    return v
 
 
 def _gap_arg(text: str) -> int:
@@ -315,7 +335,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             max_lost_window=tracker.max_lost_window,
             low_confidence=tracker.low_confidence,
         ),
-        reconstruction=ReconstructOptions(method=args.method),
+        reconstruction=ReconstructOptions(method=args.method, pitch_deg=args.pitch),
         units=args.units,
         rotation_order=args.rotation_order.upper() if args.rotation_order else None,
         preset=args.preset,

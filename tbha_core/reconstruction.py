@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -62,6 +62,9 @@ class ReconstructOptions:
                      first pass's limbs carried the shoulder and hip-joint blocks far off the
                      rigid torso (:func:`tbha_core.robust.refit_torso`; squats, kicks, arms
                      held forward).
+    pitch_deg:       robust only: the camera's pitch (down positive) that sets the world's up,
+                     against which the torso's lean is judged; None: ``torso_settings``' own
+                     (5°). :mod:`tbha_core.vertical` measures it from the room's verticals.
     refine_settings, torso_settings: the robust method's finer settings.
     """
 
@@ -72,6 +75,7 @@ class ReconstructOptions:
     max_gap_frames: int = 15
     surface_correction: bool = True
     torso_refit: bool = True
+    pitch_deg: float | None = None
     refine_settings: RefineSettings = field(default_factory=RefineSettings)
     torso_settings: TorsoSettings = field(default_factory=TorsoSettings)
 
@@ -80,6 +84,8 @@ class ReconstructOptions:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
         if self.max_gap_frames < 0:
             raise ValueError(f"max_gap_frames must be >= 0, got {self.max_gap_frames!r}")
+        if self.pitch_deg is not None and not -90.0 < self.pitch_deg < 90.0:
+            raise ValueError(f"pitch_deg must be between -90 and 90 degrees, got {self.pitch_deg}")
 
 
 def observed_mask(tracks: Tracks2D) -> np.ndarray:
@@ -154,6 +160,12 @@ def rigid_bones(xyz: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return out
 
 
+def _with_pitch(settings: TorsoSettings, pitch_deg: float | None) -> TorsoSettings:
+    if pitch_deg is None:
+        return settings
+    return replace(settings, facing=replace(settings.facing, pitch_deg=float(pitch_deg)))
+
+
 def _drop_orphans(xyz: np.ndarray, flags: np.ndarray) -> None:
     """NaN (flag MISSING), in place, every limb joint and the head in the frames where their
     limb's root on the torso (shoulder, hip joint, neck) is NaN.
@@ -218,7 +230,7 @@ def reconstruct(
             refine=options.refine,
             refine_focal=options.refine_focal,
             refine_settings=options.refine_settings,
-            torso_settings=options.torso_settings,
+            torso_settings=_with_pitch(options.torso_settings, options.pitch_deg),
             surface_passes=1 if options.surface_correction else 0,
             torso_refit=options.torso_refit,
         )
@@ -237,6 +249,7 @@ def reconstruct(
         flags[rob.missed] |= np.uint8(PointFlag.BONE_ADJUSTED)
         flags[rob.ambiguous] |= np.uint8(PointFlag.AMBIGUOUS)
         meta.update(rob.report)
+        meta["camera_pitch_deg"] = settings.torso_settings.facing.pitch_deg
         meta.update(
             {"bones_lengthened": int(rob.missed.sum()), "ambiguities": int(rob.ambiguous.sum())}
         )

@@ -107,6 +107,28 @@ def test_a_failed_run_leaves_the_earlier_bvh_intact(walk_clip, tmp_path: Path) -
     assert out.read_text() == "earlier result"
 
 
+def test_run_measures_the_cameras_pitch_from_the_room_or_takes_it_given(
+    jacks_clip, tmp_path: Path, capsys
+) -> None:  # type: ignore[no-untyped-def]
+    video, truth = jacks_clip
+    height = f"{estimate_height(truth.joints3d):.3f}"
+    points = tmp_path / "p.csv"
+    base = ["run", str(video), "-o", str(tmp_path / "o.bvh"), "--height", height]
+    assert main([*base, "--points3d", str(points)]) == 0
+    measured = [ln for ln in capsys.readouterr().out.splitlines() if "camera pitch" in ln]
+    # the demo's camera looks 5° down; the focal prior is 5 % short of the renderer's lens
+    assert len(measured) == 1 and "vertical lines in the room" in measured[0], measured
+    value = float(measured[0].split("camera pitch ")[1].split("°")[0])
+    assert 4.0 <= value <= 5.5
+    assert main([*base, "--pitch", "12"]) == 0
+    assert "camera pitch 12.0° down (given)" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as stop:
+        main([*base, "--pitch", "95"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert stop.value.code == 2 and len(err) == 1
+    assert "--pitch" in err[0] and "-60 to 80" in err[0], err
+
+
 #: Measured in benchmarks/pipeline.py; the limit leaves room for run-to-run variation.
 MAX_MM_WALK = 60.0
 MAX_MM_JACKS = 60.0
