@@ -27,6 +27,19 @@ class Clip:
     source: str  # what the motion is, for the cache key and the report
 
 
+def room_pitch(path: Path, tracks, camera) -> float | None:  # type: ignore[no-untyped-def]
+    """The camera pitch ``tbha run`` measures on this clip's first tracked frame
+    (:mod:`tbha_core.vertical`); None where it falls back to the prior."""
+    import numpy as np
+
+    from tbha_core.vertical import camera_pitch
+    from tbha_core.video import open_video
+
+    with open_video(path) as video:
+        frame = np.array(video.frame(int(tracks.frames[0])))
+    return camera_pitch(frame, tracks.xy[0], camera)[0]
+
+
 def cache_dir() -> Path:
     d = Path(os.environ.get("TBHA_BENCH_CACHE", Path.home() / ".cache" / "tbha" / "bench"))
     d.mkdir(parents=True, exist_ok=True)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from _clips import ROOT, Clip, bvh_data, rendered, vp9_copy
+from _clips import ROOT, Clip, bvh_data, rendered, room_pitch, vp9_copy
 
 from tbha_core.bvh_write import build_bvh
 from tbha_core.calibration import calibrate, focal_prior
@@ -91,10 +91,12 @@ def timed_track(path: Path, method: str):  # type: ignore[no-untyped-def]
     return tracks, tracks.n_frames / dt
 
 
-def reconstruct_mm(tracks, truth, method: str, height: float) -> tuple[float, object]:  # type: ignore[no-untyped-def]
+def reconstruct_mm(tracks, truth, method: str, height: float, path: Path) -> tuple[float, object]:  # type: ignore[no-untyped-def]
     prior = focal_prior(*tracks.image_size)
     cal = calibrate(tracks, height=height, prior=prior)
-    pts = reconstruct(tracks, cal.camera, height=height, options=ReconstructOptions(method=method))
+    pitch = room_pitch(path, tracks, cal.camera) if method == "robust" else None
+    options = ReconstructOptions(method=method, pitch_deg=pitch)
+    pts = reconstruct(tracks, cal.camera, height=height, options=options)
     return mpjpe_mm(pts.xyz, truth.joints3d[tracks.frames]), pts
 
 
@@ -139,9 +141,9 @@ def bench(clip: Clip, use_cli: bool) -> list[str]:
     vis = truth.visible[ours.frames] > 0.5
     e_ours = errors_2d(ours.xy, truth.blocks2d[ours.frames], vis)
     e_paper = errors_2d(paper.xy, truth.blocks2d[paper.frames], vis)
-    mm_ours, pts = reconstruct_mm(ours, truth, "robust", height)
-    mm_plain_on_ours, _ = reconstruct_mm(ours, truth, "paper", height)
-    mm_paper, _ = reconstruct_mm(paper, truth, "paper", height)
+    mm_ours, pts = reconstruct_mm(ours, truth, "robust", height, path)
+    mm_plain_on_ours, _ = reconstruct_mm(ours, truth, "paper", height, path)
+    mm_paper, _ = reconstruct_mm(paper, truth, "paper", height, path)
     bvh = build_bvh(pts.xyz, pts.bone_lengths, pts.fps, units="m")
     fk_err = fk_error_mm(read_bvh_text(bvh), pts.xyz)
     lines = [

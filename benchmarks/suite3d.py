@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _clips import Clip, cache_dir, rendered  # noqa: E402
+from _clips import Clip, cache_dir, rendered, room_pitch  # noqa: E402
 from holdout import HOLDOUT  # noqa: E402
 from suite import CASES  # noqa: E402
 
@@ -107,11 +107,16 @@ def truth_tracks(truth, frames: np.ndarray, size: tuple[int, int], fps: float) -
     return Tracks2D(frames, xy, seen.astype(float), state, image_size=size, fps=fps)
 
 
-def solve(tracks: Tracks2D, camera: Camera | None, height: float, method: str) -> np.ndarray:
+def solve(
+    tracks: Tracks2D, camera: Camera | None, height: float, method: str, path: Path | None = None
+) -> np.ndarray:
+    """The 3D joints as ``tbha run`` makes them, from ``camera`` (None: calibrated from the
+    tracks) and the pitch measured on the clip at ``path`` (None: the prior's)."""
     if camera is None:
         camera = calibrate(tracks, height=height, prior=focal_prior(*tracks.image_size)).camera
-    pts = reconstruct(tracks, camera, height=height, options=ReconstructOptions(method=method))
-    return pts.xyz
+    pitch = room_pitch(path, tracks, camera) if path is not None and method != "paper" else None
+    options = ReconstructOptions(method=method, pitch_deg=pitch)
+    return reconstruct(tracks, camera, height=height, options=options).xyz
 
 
 def run_case(name: str, methods: list[str], split: bool) -> dict[str, float]:
@@ -129,14 +134,14 @@ def run_case(name: str, methods: list[str], split: bool) -> dict[str, float]:
             tt = truth_tracks(truth, tracks.frames, tracks.image_size, tracks.fps)
             for key, cam in (("truecam", truth.camera), ("calib", None)):
                 try:
-                    out[key] = mpjpe_mm(solve(tt, cam, height, method), want)
+                    out[key] = mpjpe_mm(solve(tt, cam, height, method, path), want)
                 except Exception as exc:  # a failure is a result here
                     out[key] = float("nan")
                     print(f"  {name} {key}: {exc}")
                 cells.append(f"truth2d+{key} {out[key]:6.1f}")
         t0 = time.perf_counter()
         try:
-            xyz = solve(tracks, None, height, method)
+            xyz = solve(tracks, None, height, method, path)
             out[method], known = mpjpe_mm(xyz, want), known_share(xyz)
         except Exception as exc:
             out[method] = known = float("nan")
