@@ -252,12 +252,13 @@ def reconstruct_points(tracks: Tracks2D, settings: Any, *, video: Any = None,
                 room = np.array(v.frame(int(tracks.frames[0])))
         except TbhaError as exc:  # the pitch's prior stands; the 3D does not need the frame
             log.warning("camera pitch not measured: %s", exc)
-    pitch, line = camera_pitch(room, tracks.xy[0], cal.camera)
+    pitch, roll, line = camera_pitch(room, tracks.xy[0], cal.camera)
     log.info("%s", line)
     if cancel is not None:
         cancel.raise_if_cancelled()
+    options = ReconstructOptions(pitch_deg=pitch, roll_deg=roll)
     points = reconstruct(tracks, cal.camera, height=settings.height, progress=progress,
-                         cancel=cancel, options=ReconstructOptions(pitch_deg=pitch))
+                         cancel=cancel, options=options)
     return points, points.camera or cal.camera  # levelled with the points
 
 

@@ -27,9 +27,9 @@ class Clip:
     source: str  # what the motion is, for the cache key and the report
 
 
-def room_pitch(path: Path, tracks, camera) -> float | None:  # type: ignore[no-untyped-def]
-    """The camera pitch ``tbha run`` measures on this clip's first tracked frame
-    (:mod:`tbha_core.vertical`); None where it falls back to the prior."""
+def room_up(path: Path, tracks, camera) -> dict[str, float | None]:  # type: ignore[no-untyped-def]
+    """``ReconstructOptions`` pitch_deg and roll_deg as ``tbha run`` measures them on this
+    clip's first tracked frame (:mod:`tbha_core.vertical`); pitch None where the prior stands."""
     import numpy as np
 
     from tbha_core.vertical import camera_pitch
@@ -37,7 +37,8 @@ def room_pitch(path: Path, tracks, camera) -> float | None:  # type: ignore[no-u
 
     with open_video(path) as video:
         frame = np.array(video.frame(int(tracks.frames[0])))
-    return camera_pitch(frame, tracks.xy[0], camera)[0]
+    pitch, roll, _ = camera_pitch(frame, tracks.xy[0], camera)
+    return {"pitch_deg": pitch, "roll_deg": roll}
 
 
 def cache_dir() -> Path:

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from _clips import ROOT, Clip, bvh_data, rendered, room_pitch, vp9_copy
+from _clips import ROOT, Clip, bvh_data, rendered, room_up, vp9_copy
 
 from tbha_core.bvh_write import build_bvh
 from tbha_core.calibration import calibrate, focal_prior
@@ -94,8 +94,8 @@ def timed_track(path: Path, method: str):  # type: ignore[no-untyped-def]
 def reconstruct_mm(tracks, truth, method: str, height: float, path: Path) -> tuple[float, object]:  # type: ignore[no-untyped-def]
     prior = focal_prior(*tracks.image_size)
     cal = calibrate(tracks, height=height, prior=prior)
-    pitch = room_pitch(path, tracks, cal.camera) if method == "robust" else None
-    options = ReconstructOptions(method=method, pitch_deg=pitch)
+    up = room_up(path, tracks, cal.camera) if method == "robust" else {}
+    options = ReconstructOptions(method=method, **up)  # type: ignore[arg-type]
     pts = reconstruct(tracks, cal.camera, height=height, options=options)
     return mpjpe_mm(pts.xyz, truth.joints3d[tracks.frames]), pts
 

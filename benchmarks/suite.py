@@ -18,7 +18,7 @@ import argparse
 import time
 
 import numpy as np
-from _clips import Clip, bvh_data, rendered, room_pitch
+from _clips import Clip, bvh_data, rendered, room_up
 from pipeline import SPEED_RUNS, fmt2d, plain_decode_fps
 from scipy.spatial.transform import Rotation
 
@@ -258,12 +258,12 @@ def run_case(name: str, do_3d: bool) -> dict[str, float]:
         if do_3d:
             try:
                 cal = calibrate(tracks, height=height, prior=focal_prior(*tracks.image_size))
-                pitch = room_pitch(path, tracks, cal.camera) if method == "robust" else None
+                up = room_up(path, tracks, cal.camera) if method == "robust" else {}
                 pts = reconstruct(
                     tracks,
                     cal.camera,
                     height=height,
-                    options=ReconstructOptions(method=method, pitch_deg=pitch),
+                    options=ReconstructOptions(method=method, **up),  # type: ignore[arg-type]
                 )
                 mm = mpjpe_mm(pts.xyz, truth.joints3d[tracks.frames])
                 known = known_share(pts.xyz)

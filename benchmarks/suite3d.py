@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _clips import Clip, cache_dir, rendered, room_pitch  # noqa: E402
+from _clips import Clip, cache_dir, rendered, room_up  # noqa: E402
 from holdout import HOLDOUT  # noqa: E402
 from suite import CASES  # noqa: E402
 
@@ -114,8 +114,8 @@ def solve(
     tracks) and the pitch measured on the clip at ``path`` (None: the prior's)."""
     if camera is None:
         camera = calibrate(tracks, height=height, prior=focal_prior(*tracks.image_size)).camera
-    pitch = room_pitch(path, tracks, camera) if path is not None and method != "paper" else None
-    options = ReconstructOptions(method=method, pitch_deg=pitch)
+    up = room_up(path, tracks, camera) if path is not None and method != "paper" else {}
+    options = ReconstructOptions(method=method, **up)  # type: ignore[arg-type]
     return reconstruct(tracks, camera, height=height, options=options).xyz
 
 

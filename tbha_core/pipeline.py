@@ -206,7 +206,7 @@ def run(
         hfov_deg=settings.hfov_deg,
     )
     cal = calibrate(tracks, height=settings.height, prior=prior, method=settings.calibration)
-    pitch, pitch_line = camera_pitch(
+    pitch, roll, pitch_line = camera_pitch(
         room, tracks.xy[0], cal.camera, settings.reconstruction.pitch_deg
     )
     timings["calibration"] = time.perf_counter() - t
@@ -215,7 +215,7 @@ def run(
         tracks,
         cal.camera,
         height=settings.height,
-        options=replace(settings.reconstruction, pitch_deg=pitch),
+        options=replace(settings.reconstruction, pitch_deg=pitch, roll_deg=roll),
         progress=progress,
         cancel=cancel,
     )

@@ -62,9 +62,10 @@ class ReconstructOptions:
                      first pass's limbs carried the shoulder and hip-joint blocks far off the
                      rigid torso (:func:`tbha_core.robust.refit_torso`; squats, kicks, arms
                      held forward).
-    pitch_deg:       robust only: the camera's pitch (down positive) that sets the world's up,
-                     against which the torso's lean is judged; None: ``torso_settings``' own
-                     (5°). :mod:`tbha_core.vertical` measures it from the room's verticals.
+    pitch_deg, roll_deg: robust only: the camera's pitch (down positive) and roll (the up's
+                     lean toward the image's right) that set the world's up, against which
+                     the torso's lean is judged; pitch None: ``torso_settings``' own (5°, no
+                     roll). :mod:`tbha_core.vertical` measures them from the room.
     refine_settings, torso_settings: the robust method's finer settings.
     """
 
@@ -76,6 +77,7 @@ class ReconstructOptions:
     surface_correction: bool = True
     torso_refit: bool = True
     pitch_deg: float | None = None
+    roll_deg: float = 0.0
     refine_settings: RefineSettings = field(default_factory=RefineSettings)
     torso_settings: TorsoSettings = field(default_factory=TorsoSettings)
 
@@ -86,6 +88,8 @@ class ReconstructOptions:
             raise ValueError(f"max_gap_frames must be >= 0, got {self.max_gap_frames!r}")
         if self.pitch_deg is not None and not -90.0 < self.pitch_deg < 90.0:
             raise ValueError(f"pitch_deg must be between -90 and 90 degrees, got {self.pitch_deg}")
+        if not -90.0 < self.roll_deg < 90.0:
+            raise ValueError(f"roll_deg must be between -90 and 90 degrees, got {self.roll_deg}")
 
 
 def observed_mask(tracks: Tracks2D) -> np.ndarray:
@@ -160,10 +164,11 @@ def rigid_bones(xyz: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return out
 
 
-def _with_pitch(settings: TorsoSettings, pitch_deg: float | None) -> TorsoSettings:
+def _with_up(settings: TorsoSettings, pitch_deg: float | None, roll_deg: float) -> TorsoSettings:
     if pitch_deg is None:
         return settings
-    return replace(settings, facing=replace(settings.facing, pitch_deg=float(pitch_deg)))
+    facing = replace(settings.facing, pitch_deg=float(pitch_deg), roll_deg=float(roll_deg))
+    return replace(settings, facing=facing)
 
 
 def _drop_orphans(xyz: np.ndarray, flags: np.ndarray) -> None:
@@ -230,7 +235,7 @@ def reconstruct(
             refine=options.refine,
             refine_focal=options.refine_focal,
             refine_settings=options.refine_settings,
-            torso_settings=_with_pitch(options.torso_settings, options.pitch_deg),
+            torso_settings=_with_up(options.torso_settings, options.pitch_deg, options.roll_deg),
             surface_passes=1 if options.surface_correction else 0,
             torso_refit=options.torso_refit,
         )
@@ -250,6 +255,7 @@ def reconstruct(
         flags[rob.ambiguous] |= np.uint8(PointFlag.AMBIGUOUS)
         meta.update(rob.report)
         meta["camera_pitch_deg"] = settings.torso_settings.facing.pitch_deg
+        meta["camera_roll_deg"] = settings.torso_settings.facing.roll_deg
         meta.update(
             {"bones_lengthened": int(rob.missed.sum()), "ambiguities": int(rob.ambiguous.sum())}
         )

@@ -48,6 +48,8 @@ class FacingSettings:
     pitch_deg:       the camera's pitch (down positive) that sets the world's up. (Taking the
                      up from the poses of the most upright-looking frames instead measured
                      worse: their two poses are seldom symmetric about the truth.)
+    roll_deg:        how far the world's up leans toward the image's right (a camera held
+                     askew); :mod:`tbha_core.vertical` measures both from the room.
     """
 
     sigma_px: float = 4.0
@@ -57,6 +59,7 @@ class FacingSettings:
     sigma_turn_rad: float = 0.12
     facing_margin: float = 0.1
     pitch_deg: float = 5.0
+    roll_deg: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,10 +81,11 @@ class TorsoPath:
     switched: int
 
 
-def up_from_pitch(pitch_deg: float) -> np.ndarray:
-    """The world's up in the camera frame (x right, y down) of a camera pitched down."""
-    p = np.radians(pitch_deg)
-    return np.array([0.0, -np.cos(p), -np.sin(p)])
+def up_from_pitch(pitch_deg: float, roll_deg: float = 0.0) -> np.ndarray:
+    """The world's up in the camera frame (x right, y down) of a camera pitched down, whose
+    image sees the up lean ``roll_deg`` toward its right."""
+    p, r = np.radians(pitch_deg), np.radians(roll_deg)
+    return np.array([np.sin(r) * np.cos(p), -np.cos(r) * np.cos(p), -np.sin(p)])
 
 
 def candidates(
@@ -218,7 +222,7 @@ def choose_path(
     gap = np.diff(obs).astype(float)
     turn = _angle(R[:-1], R[1:])  # (N-1, 2, 2)
     pair = (turn / (s.sigma_turn_rad * gap[:, None, None])) ** 2
-    up = up_from_pitch(s.pitch_deg)
+    up = up_from_pitch(s.pitch_deg, s.roll_deg)
     states, _ = viterbi(base + lean_cost(R, up, s), pair)
     rows = np.arange(obs.size)
     chosen_R, chosen_t = R[rows, states], t[rows, states]

@@ -25,10 +25,11 @@ import cv2
 import numpy as np
 
 from tbha_core.camera import Camera
+from tbha_core.torso_ambiguity import FacingSettings
 
 #: The pitch assumed when the room shows none: a phone or camcorder at chest height filming
 #: a whole person looks a little down (:class:`tbha_core.torso_ambiguity.FacingSettings`).
-DEFAULT_PITCH_DEG = 5.0
+DEFAULT_PITCH_DEG = FacingSettings().pitch_deg
 
 
 @dataclass(frozen=True, slots=True)
@@ -191,20 +192,24 @@ def _plausible(up: np.ndarray, s: VerticalSettings) -> bool:
 
 def camera_pitch(
     frame: np.ndarray | None, xy: np.ndarray, camera: Camera, given: float | None = None
-) -> tuple[float | None, str]:
-    """The pitch for the reconstruction (:attr:`ReconstructOptions.pitch_deg`) and a report
-    line: ``given`` if not None, else measured on ``frame`` (the clip's first tracked frame,
-    whose blocks ``xy`` (16, 2) mark the actor to leave out), else None (the default
-    :data:`DEFAULT_PITCH_DEG` stands)."""
+) -> tuple[float | None, float, str]:
+    """(pitch, roll) for the reconstruction (:class:`ReconstructOptions`' ``pitch_deg`` and
+    ``roll_deg``) and a report line: ``given`` (no roll) if not None, else measured on
+    ``frame`` (the clip's first tracked frame, whose blocks ``xy`` (16, 2) mark the actor to
+    leave out), else None (the default :data:`DEFAULT_PITCH_DEG` stands)."""
     if given is not None:
-        return float(given), f"camera pitch {given:.1f}° down (given)"
+        return float(given), 0.0, f"camera pitch {given:.1f}° down (given)"
     found = None
     if frame is not None:
         size = (frame.shape[1], frame.shape[0])
         found = find_vertical(frame, camera.f, camera.cx, camera.cy, actor_box(xy, size))
     if found is None:
-        return None, (
-            f"camera pitch {DEFAULT_PITCH_DEG:.1f}° down (assumed: too few vertical lines in "
-            "the room to measure it; --pitch gives it)"
+        return (
+            None,
+            0.0,
+            (
+                f"camera pitch {DEFAULT_PITCH_DEG:.1f}° down (assumed: too few vertical lines in "
+                "the room to measure it; --pitch gives it)"
+            ),
         )
-    return found.pitch_deg, found.describe()
+    return found.pitch_deg, found.roll_deg, found.describe()

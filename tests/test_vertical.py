@@ -8,6 +8,7 @@ import pytest
 
 from tbha_core.camera import Camera
 from tbha_core.render import CameraSettings, Renderer, RenderSettings, procedural_motion
+from tbha_core.torso_ambiguity import up_from_pitch
 from tbha_core.vertical import DEFAULT_PITCH_DEG, actor_box, camera_pitch, find_vertical
 
 SIZE = (640, 360)
@@ -46,6 +47,9 @@ def test_a_rolled_camera_shows_its_roll() -> None:
     assert found is not None
     assert np.degrees(np.arccos(np.clip(found.up @ up, -1, 1))) < 0.5
     assert 3.0 < abs(found.roll_deg) < 5.0 and abs(found.pitch_deg - 10.0) < 0.7
+    # the reconstruction's up from the two angles is the camera's (one convention for both)
+    rebuilt = up_from_pitch(found.pitch_deg, found.roll_deg)
+    assert np.degrees(np.arccos(np.clip(rebuilt @ up, -1, 1))) < 0.5
 
 
 def test_a_plain_wall_leaves_the_prior() -> None:
@@ -53,8 +57,13 @@ def test_a_plain_wall_leaves_the_prior() -> None:
     assert (
         find_vertical(frame.image, cam.f, cam.cx, cam.cy, actor_box(frame.blocks2d, SIZE)) is None
     )
-    pitch, line = camera_pitch(frame.image, frame.blocks2d, cam)
-    assert pitch is None and f"{DEFAULT_PITCH_DEG:.1f}° down (assumed" in line and "--pitch" in line
+    pitch, roll, line = camera_pitch(frame.image, frame.blocks2d, cam)
+    assert (
+        pitch is None
+        and roll == 0.0
+        and f"{DEFAULT_PITCH_DEG:.1f}° down (assumed" in line
+        and "--pitch" in line
+    )
     noise = np.random.default_rng(1).integers(0, 255, (360, 640, 3), dtype=np.uint8)
     assert find_vertical(noise, cam.f, cam.cx, cam.cy) is None
 
@@ -72,5 +81,5 @@ def test_the_actors_own_edges_are_left_out() -> None:
 
 def test_a_given_pitch_is_taken_as_given() -> None:
     cam = Camera(f=500.0, cx=320.0, cy=180.0)
-    pitch, line = camera_pitch(None, np.full((16, 2), np.nan), cam, 12.5)
-    assert pitch == 12.5 and line == "camera pitch 12.5° down (given)"
+    pitch, roll, line = camera_pitch(None, np.full((16, 2), np.nan), cam, 12.5)
+    assert pitch == 12.5 and roll == 0.0 and line == "camera pitch 12.5° down (given)"
