@@ -250,6 +250,9 @@ class View3D(QtWidgets.QWidget):
         form.addRow("Sensor width", self.sensor_spin)
         self.focal_label = QtWidgets.QLabel(wordWrap=True)
         form.addRow(self.focal_label)
+        # how far the camera looks down, as the reconstruction measured it (tbha_core.vertical)
+        self.pitch_label = QtWidgets.QLabel(wordWrap=True)
+        form.addRow(self.pitch_label)
         self.legend = QtWidgets.QLabel(
             "<span style='color:#5bf'>●</span> joint &nbsp; "
             "<span style='color:#f70'>●</span> depth ambiguous / bone adjusted"
@@ -318,6 +321,9 @@ class View3D(QtWidgets.QWidget):
         self._update_focal_label()
 
     def _on_points(self) -> None:
+        pts = self.adapter.points
+        line = pts.meta.get("camera_pitch_line", "") if pts is not None else ""
+        self.pitch_label.setText(str(line)[:1].upper() + str(line)[1:])
         if self.bvh is None:
             if not self._has_points and self.adapter.points is not None:
                 self.reset_view()  # first result: frame it

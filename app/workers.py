@@ -259,6 +259,7 @@ def reconstruct_points(tracks: Tracks2D, settings: Any, *, video: Any = None,
     options = ReconstructOptions(pitch_deg=pitch, roll_deg=roll)
     points = reconstruct(tracks, cal.camera, height=settings.height, progress=progress,
                          cancel=cancel, options=options)
+    points.meta["camera_pitch_line"] = line  # for the 3D view
     return points, points.camera or cal.camera  # levelled with the points
 
 

@@ -199,17 +199,15 @@ def camera_pitch(
     leave out), else None (the default :data:`DEFAULT_PITCH_DEG` stands)."""
     if given is not None:
         return float(given), 0.0, f"camera pitch {given:.1f}° down (given)"
-    found = None
-    if frame is not None:
-        size = (frame.shape[1], frame.shape[0])
-        found = find_vertical(frame, camera.f, camera.cx, camera.cy, actor_box(xy, size))
+    assumed = f"camera pitch {DEFAULT_PITCH_DEG:.1f}° down (assumed"
+    if frame is None:
+        return None, 0.0, f"{assumed}: no frame of the clip to measure it on)"
+    size = (frame.shape[1], frame.shape[0])
+    found = find_vertical(frame, camera.f, camera.cx, camera.cy, actor_box(xy, size))
     if found is None:
         return (
             None,
             0.0,
-            (
-                f"camera pitch {DEFAULT_PITCH_DEG:.1f}° down (assumed: too few vertical lines in "
-                "the room to measure it; --pitch gives it)"
-            ),
+            (f"{assumed}: too few vertical lines in the room to measure it; --pitch gives it)"),
         )
     return found.pitch_deg, found.roll_deg, found.describe()

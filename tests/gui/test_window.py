@@ -342,6 +342,10 @@ def test_export_opens_the_export_dialog_once_there_is_a_3d_skeleton(  # type: ig
     assert "track the clip first" in w.export_action.toolTip()
     _track(qtbot, w)  # the 3D skeleton is built after tracking
     qtbot.waitUntil(lambda: w.sq.points is not None and not w.sq.busy, timeout=30000)
+    # the camera's pitch was looked for on the clip's frame, as tbha run does (this clip's
+    # background has no room to measure it on)
+    assert "too few vertical lines" in w.sq.points.meta["camera_pitch_line"]
+    assert w.sq.points.meta["camera_pitch_deg"] == 5.0
     assert w.export_action.isEnabled()
     qtbot.keyClick(w.view, Qt.Key.Key_E, Qt.KeyboardModifier.ControlModifier)
     dialog = w.export_dialog

@@ -127,6 +127,16 @@ def test_follows_frame_changes_and_flags_ambiguous_joints(qtbot, view, adapter_3
     assert (np.abs(twelfth.astype(int) - first.astype(int)).max(axis=-1) > 30).sum() > 50
 
 
+def test_the_cameras_pitch_is_shown_as_the_reconstruction_measured_it(view, adapter_3d):
+    pts = walking_points(24)
+    pts.meta["camera_pitch_line"] = "camera pitch 18.6° down, roll -0.1°, from 24 vertical lines"
+    adapter_3d.session.set_points(pts)
+    assert view.pitch_label.text() == "Camera pitch 18.6° down, roll -0.1°, from 24 vertical lines"
+    assert view.pitch_label.isVisible()
+    adapter_3d.session.set_points(None)
+    assert view.pitch_label.text() == ""
+
+
 def test_a_frame_without_points_draws_no_figure(view, adapter_3d):
     adapter_3d.session.set_points(None)
     img = view.render_image()
