@@ -36,7 +36,7 @@ DEFAULT_PITCH_DEG = FacingSettings().pitch_deg
 class VerticalSettings:
     """How :func:`find_vertical` reads the room.
 
-    max_tilt_deg:   steepest-first: a segment counts if within this of the image's vertical.
+    max_tilt_deg:   a segment counts as steep within this of the image's vertical.
     min_length:     a segment's shortest length, as a fraction of the image height.
     agree_deg:      a segment agrees with a vanishing point if it points at it within this.
     min_lines, min_total: the fewest agreeing segments, and their least total length (in
@@ -205,9 +205,6 @@ def camera_pitch(
     size = (frame.shape[1], frame.shape[0])
     found = find_vertical(frame, camera.f, camera.cx, camera.cy, actor_box(xy, size))
     if found is None:
-        return (
-            None,
-            0.0,
-            (f"{assumed}: too few vertical lines in the room to measure it; --pitch gives it)"),
-        )
+        why = "too few vertical lines in the room to measure it; --pitch gives it"
+        return None, 0.0, f"{assumed}: {why})"
     return found.pitch_deg, found.roll_deg, found.describe()
