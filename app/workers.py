@@ -232,8 +232,7 @@ def reconstruct_points(tracks: Tracks2D, settings: Any, *, video: Any = None,
     ``video`` (a path): the clip, whose first tracked frame shows the room's verticals for
     the camera's pitch (:mod:`tbha_core.vertical`), as ``tbha run`` measures it."""
     from tbha_core.calibration import calibrate, focal_prior
-    from tbha_core.vertical import camera_pitch
-    from tbha_core.video import open_video
+    from tbha_core.vertical import camera_pitch, clip_up
 
     if not reconstruction_available():
         raise TbhaError("3D reconstruction is not in this build of TBHA yet")
@@ -245,21 +244,17 @@ def reconstruct_points(tracks: Tracks2D, settings: Any, *, video: Any = None,
     if progress is not None:
         progress(0, 1, "calibrating")
     cal = calibrate(tracks, height=settings.height, prior=prior, method=settings.calibration)
-    room = None
     if video is not None:
-        try:
-            with open_video(video) as v:
-                room = np.array(v.frame(int(tracks.frames[0])))
-        except TbhaError as exc:  # the pitch's prior stands; the 3D does not need the frame
-            log.warning("camera pitch not measured: %s", exc)
-    pitch, roll, line = camera_pitch(room, tracks.xy[0], cal.camera)
+        pitch, roll, line = clip_up(video, tracks, cal.camera)
+    else:
+        pitch, roll, line = camera_pitch(None, tracks.xy[0], cal.camera)
     log.info("%s", line)
     if cancel is not None:
         cancel.raise_if_cancelled()
     options = ReconstructOptions(pitch_deg=pitch, roll_deg=roll)
     points = reconstruct(tracks, cal.camera, height=settings.height, progress=progress,
                          cancel=cancel, options=options)
-    points.meta["camera_pitch_line"] = line  # for the 3D view
+    points.meta["camera_pitch_line"] = line  # for the 3D view, as tbha run reports it
     return points, points.camera or cal.camera  # levelled with the points
 
 

@@ -29,15 +29,11 @@ class Clip:
 
 def room_up(path: Path, tracks, camera) -> dict[str, float | None]:  # type: ignore[no-untyped-def]
     """``ReconstructOptions`` pitch_deg and roll_deg as ``tbha run`` measures them on this
-    clip's first tracked frame (:mod:`tbha_core.vertical`); pitch None where the prior stands."""
-    import numpy as np
+    clip's first tracked frame (:func:`tbha_core.vertical.clip_up`); pitch None where the
+    prior stands."""
+    from tbha_core.vertical import clip_up
 
-    from tbha_core.vertical import camera_pitch
-    from tbha_core.video import open_video
-
-    with open_video(path) as video:
-        frame = np.array(video.frame(int(tracks.frames[0])))
-    pitch, roll, _ = camera_pitch(frame, tracks.xy[0], camera)
+    pitch, roll, _ = clip_up(path, tracks, camera)
     return {"pitch_deg": pitch, "roll_deg": roll}
 
 

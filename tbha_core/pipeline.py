@@ -25,7 +25,7 @@ from tbha_core.smoothing import SmoothOptions, smooth
 from tbha_core.suit import Suit, default_suit, load_suit
 from tbha_core.tracking import Corrections, TrackerOptions, first_frame, track
 from tbha_core.tracks import Tracks2D, write_tracks_csv
-from tbha_core.vertical import camera_pitch
+from tbha_core.vertical import clip_up
 from tbha_core.video import open_video
 
 log = logging.getLogger(__name__)
@@ -99,7 +99,6 @@ class RunResult:
     points: Points3D
     timings: dict[str, float]
     suit: Suit
-    pitch_line: str = ""
 
     def summary(self) -> list[str]:
         """Lines for the end-of-run report."""
@@ -114,8 +113,8 @@ class RunResult:
         if isinstance(undone, list) and undone:
             lines.append(f"identity swaps undone: {len(undone)} ({'; '.join(undone[:4])})")
         lines += self.calibration.report_lines()
-        if self.pitch_line and self.points.meta.get("method") != "paper":
-            lines.append(self.pitch_line)
+        if self.points.meta.get("camera_pitch_line"):
+            lines.append(str(self.points.meta["camera_pitch_line"]))
         flags = self.points.flags
         lines.append(
             f"3D: {int((flags & PointFlag.AMBIGUOUS).astype(bool).sum())} ambiguous joint-frames, "
@@ -192,11 +191,6 @@ def run(
         width, height = video.width, video.height
         if tracks.missing.all():
             raise nothing_found(video.path.name, video.frame(settings.start))
-        # the room's verticals, for the camera's pitch (tbha_core.vertical)
-        measure = settings.reconstruction.pitch_deg is None and (
-            settings.reconstruction.method != "paper"
-        )
-        room = video.frame(int(tracks.frames[0])) if measure else None
     t = time.perf_counter()
     prior = focal_prior(
         width,
@@ -206,19 +200,23 @@ def run(
         hfov_deg=settings.hfov_deg,
     )
     cal = calibrate(tracks, height=settings.height, prior=prior, method=settings.calibration)
-    pitch, roll, pitch_line = camera_pitch(
-        room, tracks.xy[0], cal.camera, settings.reconstruction.pitch_deg
-    )
+    options = settings.reconstruction
+    pitch_line = ""
+    if options.method != "paper":  # the room's verticals, for the camera's pitch
+        pitch, roll, pitch_line = clip_up(video_path, tracks, cal.camera, options.pitch_deg)
+        options = replace(options, pitch_deg=pitch, roll_deg=roll)
     timings["calibration"] = time.perf_counter() - t
     t = time.perf_counter()
     points = reconstruct(
         tracks,
         cal.camera,
         height=settings.height,
-        options=replace(settings.reconstruction, pitch_deg=pitch, roll_deg=roll),
+        options=options,
         progress=progress,
         cancel=cancel,
     )
+    if pitch_line:
+        points.meta["camera_pitch_line"] = pitch_line  # for the report and the GUI
     timings["reconstruction"] = time.perf_counter() - t
     if settings.smoothing is not None:
         t = time.perf_counter()
@@ -255,7 +253,7 @@ def run(
                 )
             timings["bvh"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
-    return RunResult(tracks, cal, points, timings, suit, pitch_line)
+    return RunResult(tracks, cal, points, timings, suit)
 
 
 #: Below this mean brightness (0-255) of the start frame, "nothing found" is "too dark".

@@ -19,13 +19,19 @@ steep lines (a plain wall, an outdoor shot) it returns None and the prior's pitc
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
 
 from tbha_core.camera import Camera
+from tbha_core.errors import TbhaError
 from tbha_core.torso_ambiguity import FacingSettings
+from tbha_core.tracks import Tracks2D
+
+log = logging.getLogger(__name__)
 
 #: The pitch assumed when the room shows none: a phone or camcorder at chest height filming
 #: a whole person looks a little down (:class:`tbha_core.torso_ambiguity.FacingSettings`).
@@ -208,3 +214,20 @@ def camera_pitch(
         why = "too few vertical lines in the room to measure it; --pitch gives it"
         return None, 0.0, f"{assumed}: {why})"
     return found.pitch_deg, found.roll_deg, found.describe()
+
+
+def clip_up(
+    video_path: str | Path, tracks: Tracks2D, camera: Camera, given: float | None = None
+) -> tuple[float | None, float, str]:
+    """:func:`camera_pitch` on the clip's first tracked frame, read from ``video_path`` (a
+    clip that cannot be read leaves the prior's pitch; the 3D does not need the frame)."""
+    from tbha_core.video import open_video
+
+    frame = None
+    if given is None:
+        try:
+            with open_video(video_path) as video:
+                frame = np.array(video.frame(int(tracks.frames[0])))
+        except TbhaError as exc:
+            log.warning("camera pitch not measured: %s", exc)
+    return camera_pitch(frame, tracks.xy[0], camera, given)
