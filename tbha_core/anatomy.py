@@ -14,12 +14,20 @@ programming from the leaves to the hip):
   prior proportions allow costs a lot; one whose segment does not lie on the suit (the white
   limb between two of its blocks) costs a little.
 
+A joint labelled "not visible" does not cut its children loose: each child is then checked
+against the joint's own parent, over both bones (a knee below the hip when the hip-joint block
+is hidden, a neck above the hip when the chest's is). Without that, a hidden hip-joint block
+let an arm and a leg of same-coloured blocks trade places at no cost, and a hidden chest let
+the whole body be read upside down.
+
 Two joints may not take one block; a clash is settled by trying the block with each joint
-barred and keeping the cheaper labelling.
+barred, cheapest relaxation first (best-first branch and bound), so the first labelling
+without a clash is the cheapest one.
 """
 
 from __future__ import annotations
 
+import heapq
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -57,6 +65,8 @@ _LEVEL_SLACK = 0.6
 UNCHECKED = 1.5
 #: A cap on the candidates per joint (the strongest of the colour).
 MAX_CANDIDATES = 8
+#: A cap on the relaxations the clash search solves (each is one pass over the tree).
+MAX_RELAXATIONS = 256
 
 
 def label_body(
@@ -116,10 +126,21 @@ class _Model:
             else:
                 self.children[p].append(j)
         self.pair: dict[int, np.ndarray] = {}
+        #: child -> (grandparent candidate + missing, child candidate + missing) costs, for
+        #: when the child's parent is labelled missing
+        self.skip: dict[int, np.ndarray] = {}
+        self.up: dict[int, int] = {}
         for j in joints:
             p = self._parent(j, present)
             if p >= 0:
+                self.up[j] = p
                 self.pair[j] = self._pair_costs(p, j)
+        for j, p in self.up.items():
+            if p in self.up:
+                skip = self._pair_costs(self.up[p], j, one_bone=False)
+                skip[:, :-1] += UNCHECKED  # its own bone still unchecked
+                skip[-1, :-1] = UNCHECKED
+                self.skip[j] = skip
 
     @staticmethod
     def _parent(j: int, present: set[int]) -> int:
@@ -128,10 +149,12 @@ class _Model:
             p = PARENT[p]
         return p
 
-    def _pair_costs(self, p: int, j: int) -> np.ndarray:
-        """(n_p + 1, n_j + 1) cost of every (parent candidate, child candidate); the last row
-        and column are "missing": a missing child costs nothing here, a child of a missing
-        parent :data:`UNCHECKED`."""
+    def _pair_costs(self, p: int, j: int, one_bone: bool = True) -> np.ndarray:
+        """(n_p + 1, n_j + 1) cost of every (ancestor candidate, child candidate), over the
+        bones from ``p`` down to ``j``; the last row and column are "missing": a missing child
+        costs nothing here, a child of a missing ancestor :data:`UNCHECKED`. Across two bones
+        (``one_bone`` false) only the reach and the up-down sense are checked: a bent limb
+        leaves the suit between its ends, and a shoulder is level with the neck, not the chest."""
         length = 0.0
         a = j
         while a != p:
@@ -140,7 +163,7 @@ class _Model:
         reach = REACH * length / _TORSO * self.scale + REACH_BLOCKS * self.block
         cp, cj = self.cands[p], self.cands[j]
         sense = _UP_BONES.get(j, _DOWN_BONES.get(j, 0.0))  # image y grows downwards
-        level = j in _LEVEL_BONES
+        level = one_bone and j in _LEVEL_BONES
         out = np.zeros((len(cp) + 1, len(cj) + 1))
         out[-1, :-1] = UNCHECKED
         for u, bp in enumerate(cp):
@@ -149,7 +172,8 @@ class _Model:
                 cost = 0.0
                 if d > reach:
                     cost += OVER_REACH + OVER_REACH * (d / reach - 1.0)
-                cost += OFF_SUIT * (1.0 - self._suit_share(bp.centre, bj.centre))
+                if one_bone:
+                    cost += OFF_SUIT * (1.0 - self._suit_share(bp.centre, bj.centre))
                 if sense and d > 0:
                     wrong = -sense * (bj.centre[1] - bp.centre[1]) / d  # 1: straight wrong
                     cost += UPRIGHT * max(0.0, wrong)
@@ -172,9 +196,13 @@ class _Model:
 
     # -- exact minimisation over the tree ----------------------------------------------------
     def _best(self, barred: frozenset[tuple[int, int]]) -> tuple[float, dict[int, int]]:
-        msg: dict[int, np.ndarray] = {}
+        """The cheapest labelling with the ``barred`` (joint, candidate) pairs left out, clashes
+        allowed: one pass from the leaves up, one back down."""
+        msg: dict[int, np.ndarray] = {}  # child -> cost over its parent's states
         arg: dict[int, np.ndarray] = {}
         total: dict[int, np.ndarray] = {}
+        skip_msg: dict[int, np.ndarray] = {}  # child -> cost over its grandparent's states
+        skip_arg: dict[int, np.ndarray] = {}
         for j in reversed(self._order()):
             own = self.unary[j].copy()
             for b in range(len(own) - 1):
@@ -183,8 +211,17 @@ class _Model:
             for c in self.children[j]:
                 own = own + msg[c]
             total[j] = own
+            if j in self.skip:
+                m = self.skip[j] + own[None, :]
+                skip_arg[j] = np.argmin(m, axis=1)
+                skip_msg[j] = m[np.arange(m.shape[0]), skip_arg[j]]
             if j in self.pair:
                 m = self.pair[j] + own[None, :]
+                # j missing: its children hang from j's parent instead (see the module text)
+                kids = [c for c in self.children[j] if c in skip_msg]
+                if kids:
+                    m[:, -1] -= sum(msg[c][-1] for c in kids)
+                    m[:, -1] += sum(skip_msg[c] for c in kids)
                 arg[j] = np.argmin(m, axis=1)
                 msg[j] = m[np.arange(m.shape[0]), arg[j]]
         choice: dict[int, int] = {}
@@ -193,8 +230,12 @@ class _Model:
             choice[r] = int(np.argmin(total[r]))
             cost += float(total[r][choice[r]])
         for j in self._order():
+            missing = choice[j] == len(self.cands[j])
             for c in self.children[j]:
-                choice[c] = int(arg[c][choice[j]])
+                if missing and c in skip_arg and j in self.up:
+                    choice[c] = int(skip_arg[c][choice[self.up[j]]])
+                else:
+                    choice[c] = int(arg[c][choice[j]])
         return cost, choice
 
     def _order(self) -> list[int]:
@@ -221,22 +262,31 @@ class _Model:
     def solve(self) -> dict[int, Block]:
         if not self.joints:
             return {}
+        # best-first: every relaxation costs no more than any labelling it contains, so the
+        # first one popped without a clash is the cheapest labelling
         best_cost, best_choice = np.inf, None
-        queue = [frozenset[tuple[int, int]]()]
-        tried = 0
-        while queue and tried < 64:
-            barred = queue.pop()
-            tried += 1
-            cost, choice = self._best(barred)
+        heap: list[tuple[float, int, frozenset[tuple[int, int]], dict[int, int]]] = []
+        cost, choice = self._best(frozenset())
+        heapq.heappush(heap, (cost, 0, frozenset(), choice))
+        solved = 1
+        while heap:
+            cost, _, barred, choice = heapq.heappop(heap)
             if cost >= best_cost:
-                continue
+                break
             clash = self._clash(choice)
             if clash is None:
                 best_cost, best_choice = cost, choice
-                continue
-            first, second = clash
-            queue.append(barred | {first})
-            queue.append(barred | {second})
+                break
+            for bar in clash:
+                if solved >= MAX_RELAXATIONS:
+                    break
+                sub = barred | {bar}
+                c2, ch2 = self._best(sub)
+                solved += 1
+                if np.isfinite(c2):
+                    heapq.heappush(heap, (c2, solved, sub, ch2))
+                if self._clash(ch2) is None and c2 < best_cost:
+                    best_cost, best_choice = c2, ch2  # a fallback should the cap be reached
         if best_choice is None:
             return {}
         return {j: self.cands[j][b] for j, b in best_choice.items() if b < len(self.cands[j])}
