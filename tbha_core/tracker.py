@@ -70,6 +70,9 @@ _COARSE_AREA = 64
 #: A lost block is taken back only at about its own size (area ratio to the last size): a
 #: sliver or a patch of skin of a similar colour is not it (a face for the orange hand).
 _REACQUIRE_AREA = (0.3, 3.0)
+#: Weight of the distance from where a long-lost joint was last seen, against that from the
+#: ancestor it is searched round, in the assignment of re-found blocks.
+_LAST_SEEN = 0.5
 #: Confidence of a block cut out of a larger same-coloured region.
 _MERGED_CONFIDENCE = 0.3
 _PARENT_OF_CHILD = np.array([p for p, _ in BONES])
@@ -578,10 +581,15 @@ class Tracker:
                 continue
             lost = int(self.lost[j])
             size = float(self.size[j])
+            # searched within reach of an ancestor there is no prediction to prefer; where
+            # the joint was last seen still tells two same-coloured joints lost together
+            # apart (a boxer's shoulder and hip joint, both anchored at the hip)
+            last = (math.nan, math.nan)
             if lost <= _STALE and math.isfinite(pred[j, 0]) and math.isfinite(pred[j, 1]):
                 rx, ry = float(pred[j, 0]), float(pred[j, 1])
-            else:  # searched within reach of an ancestor: no prediction to prefer
+            else:
                 rx, ry = 0.5 * (win[0] + win[2]), 0.5 * (win[1] + win[3])
+                last = (float(self.pos[j, 0]), float(self.pos[j, 1]))
             log_size = math.log(size)
             row = cost[a]
             for b, (bx, by) in enumerate(centres):
@@ -594,6 +602,8 @@ class Tracker:
                     continue
                 d = math.hypot(bx - rx, by - ry)
                 row[b] = d / size + 2.0 * abs(log_sizes[b] - log_size)
+                if math.isfinite(last[0]) and math.isfinite(last[1]):
+                    row[b] += _LAST_SEEN * math.hypot(bx - last[0], by - last[1]) / size
         if len(idx) == 1 or len(blocks) == 1:
             flat = int(np.argmin(cost))
             pairs = [divmod(flat, len(blocks))]

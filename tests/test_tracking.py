@@ -222,3 +222,20 @@ def test_a_large_frame_is_labelled_as_its_reduced_copy_then_measured_at_full_siz
     for blocks in ff.candidates.values():  # candidates in full-size pixels too
         for b in blocks:
             assert 0 <= b.centre[0] < 3840 and 0 <= b.centre[1] < 2160
+
+
+def test_same_coloured_joints_lost_together_get_their_own_blocks_back() -> None:
+    # A boxer's guard hides the chest, the neck, the right shoulder and the right hip joint
+    # (both green) together; the hip joint's block comes back first, with the others still
+    # hidden. Both lost joints are then searched round the same ancestor (the hip), so only
+    # where each was last seen tells them apart: the block must go back to the hip joint, not
+    # to the shoulder for as long as the shoulder stays hidden.
+    truth = moving_positions(40)
+    hidden = {i: ("chest", "neck", "r_shoulder", "r_hip") for i in range(5, 20)}
+    hidden.update({i: ("chest", "neck", "r_shoulder") for i in range(20, 32)})
+    tracks = track(FakeVideo(truth, hidden=hidden), SimpleSuit())
+    hip, shoulder = INDEX["r_hip"], INDEX["r_shoulder"]
+    back = slice(22, 32)
+    assert np.all(tracks.state[back, shoulder] == JointState.MISSING)
+    assert np.all(tracks.state[back, hip] == JointState.TRACKED)
+    assert np.linalg.norm(tracks.xy[back, hip] - truth[back, hip], axis=1).max() < 1.0
