@@ -1,10 +1,11 @@
 """Issue 5's suite, 3D only, from cached tracks: where each case's 3D error comes from.
 
-    python benchmarks/suite3d.py [--set suite|holdout|all] [--cases a,b,...]
+    python benchmarks/suite3d.py [--set suite|holdout|probe|all] [--cases a,b,...]
                                  [--methods robust,paper] [--split]
 
 The clips and cases are those of ``benchmarks/suite.py``, or with ``--set holdout`` the
-held-out ones of ``benchmarks/holdout.py`` (``--set all``: both, each set's mean printed).
+held-out ones of ``benchmarks/holdout.py``, or with ``--set probe`` the probe cases of
+``benchmarks/probe.py`` (``--set all``: suite and held-out, each set's mean printed).
 Each case is tracked once per method (robust and paper tracking) and the tracks are kept in
 ``$TBHA_TRACK_CACHE`` (default ``tracks/`` in the clips' cache; keyed by the tracker's source
 too), so the 3D can be re-run quickly. For each case and method it prints the 3D MPJPE
@@ -33,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _clips import Clip, cache_dir, rendered, room_up  # noqa: E402
 from holdout import HOLDOUT  # noqa: E402
+from probe import PROBE  # noqa: E402
 from suite import CASES  # noqa: E402
 
 from tbha_core.calibration import calibrate, focal_prior  # noqa: E402
@@ -45,7 +47,7 @@ from tbha_core.tracking import TrackerOptions, first_frame, track  # noqa: E402
 from tbha_core.tracks import JointState, Tracks2D  # noqa: E402
 from tbha_core.video import open_video  # noqa: E402
 
-ALL_CASES = {**CASES, **HOLDOUT}
+ALL_CASES = {**CASES, **HOLDOUT, **PROBE}
 
 
 def track_cache() -> Path:
@@ -154,14 +156,14 @@ def run_case(name: str, methods: list[str], split: bool) -> dict[str, float]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--set", choices=("suite", "holdout", "all"), default="suite")
+    ap.add_argument("--set", choices=("suite", "holdout", "probe", "all"), default="suite")
     ap.add_argument("--cases", default=None, help="comma-separated names (default: the set's)")
     ap.add_argument("--methods", default="robust,paper")
     ap.add_argument("--split", action="store_true", help="also truth 2D, true and calibrated")
     args = ap.parse_args()
     logging.basicConfig(level=logging.ERROR)
     methods = args.methods.split(",")
-    sets = {"suite": list(CASES), "holdout": list(HOLDOUT)}
+    sets = {"suite": list(CASES), "holdout": list(HOLDOUT), "probe": list(PROBE)}
     if args.set == "all":
         sets["all"] = list(CASES) + list(HOLDOUT)
     names = args.cases.split(",") if args.cases else sets[args.set if args.set != "all" else "all"]
