@@ -138,8 +138,7 @@ class _Model:
         for j, p in self.up.items():
             if p in self.up:
                 skip = self._pair_costs(self.up[p], j, one_bone=False)
-                skip[:, :-1] += UNCHECKED  # its own bone still unchecked
-                skip[-1, :-1] = UNCHECKED
+                skip[:-1, :-1] += UNCHECKED  # its own bone is still unchecked
                 self.skip[j] = skip
 
     @staticmethod
