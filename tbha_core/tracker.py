@@ -21,6 +21,7 @@ from scipy.optimize import linear_sum_assignment
 
 from tbha_core.blocks import Block, find_blocks, local_block, split_blocks
 from tbha_core.colour import (
+    BLACK,
     ColourModel,
     adapt,
     linear_forms,
@@ -194,8 +195,12 @@ class Tracker:
         found = self._search(image, {c: rs for c, rs in rects1.items() if rs}, pred)
         rest: dict[str, tuple[int, ...]] = {}
         done: dict[str, list[Block]] = {}
+        settles = {c: self._settled(small[c], near, found.get(c, [])) for c in live}
+        # a block that is only another colour's fringe is not taken (see _fringe)
+        settled = [(c, b) for c, own in settles.items() if c != BLACK for b in own.values()]
+        others = {c: [b for k, b in settled if k != c] for c in live}
         for colour, idx in live.items():
-            own = self._settled(small[colour], near, found.get(colour, []))
+            own = {j: blk for j, blk in settles[colour].items() if not _fringe(blk, others[colour])}
             for j, blk in own.items():
                 self._accept(j, blk, xy, conf)
             left = tuple(j for j in idx if j not in own)
@@ -205,10 +210,21 @@ class Tracker:
             windows = self._windows(pred)
             wins = {c: [windows[j] for j in idx] for c, idx in rest.items()}
             rects = {c: _merge_rects([w for w in ws if w is not None]) for c, ws in wins.items()}
+            picked: list[tuple[str, int, Block]] = []
             for colour, blocks in self._search(image, rects, pred).items():
-                blocks = [b for b in blocks if not _inside_any(b.centre, done[colour])]
+                blocks = [
+                    b
+                    for b in blocks
+                    if not _inside_any(b.centre, done[colour]) and not _fringe(b, others[colour])
+                ]
                 if blocks:
-                    self._assign(rest[colour], pred, wins[colour], blocks, xy, conf)
+                    got = self._assign(rest[colour], pred, wins[colour], blocks, xy)
+                    picked += [(colour, j, b) for j, b in got]
+            # and none of the blocks given out here is another's fringe either
+            settled += [(c, b) for c, _, b in picked if c != BLACK]
+            for colour, j, blk in picked:
+                if not _fringe(blk, [b for k, b in settled if k != colour]):
+                    self._accept(j, blk, xy, conf)
         self._update(xy, pred)
         return xy, conf
 
@@ -568,9 +584,8 @@ class Tracker:
         windows: Sequence[tuple[int, int, int, int] | None],
         blocks: list[Block],
         xy: np.ndarray,
-        conf: np.ndarray,
-    ) -> None:
-        """Give the colour's joints the candidates that fit them best (an assignment)."""
+    ) -> list[tuple[int, Block]]:
+        """The colour's joints and the candidates that fit them best (an assignment)."""
         big = 1e6
         cost = np.full((len(idx), len(blocks)), big)
         centres = [blk.centre for blk in blocks]
@@ -610,9 +625,7 @@ class Tracker:
         else:
             rows, cols = linear_sum_assignment(cost)
             pairs = list(zip(rows.tolist(), cols.tolist(), strict=True))
-        for a, b in pairs:
-            if cost[a, b] < big:
-                self._accept(idx[a], blocks[b], xy, conf)
+        return [(idx[a], blocks[b]) for a, b in pairs if cost[a, b] < big]
 
     def _accept(self, j: int, blk: Block, xy: np.ndarray, conf: np.ndarray) -> None:
         """Joint ``j`` is at block ``blk`` this frame."""
@@ -751,6 +764,20 @@ def _shrink(crop: np.ndarray, k: int) -> np.ndarray:
     h, w = crop.shape[0] // k, crop.shape[1] // k
     how = cv2.INTER_AREA if k == 2 else cv2.INTER_LINEAR
     return cv2.resize(crop, (w, h), interpolation=how)
+
+
+def _fringe(blk: Block, others: list[Block]) -> bool:
+    """Whether ``blk`` is the fringe of another colour's block found this frame: a smaller
+    patch centred inside its rectangle (where a red block meets the skin, the blend passes
+    for orange when blocks are a few pixels across). A block of its own covering part of
+    another is, as a rule, larger than that one's visible part. ``others`` are coloured
+    blocks only: the hair's blob is wide, and a neck block seen in front of it is inside
+    its rectangle."""
+    x, y = blk.centre
+    return any(
+        o.rect[0] <= x <= o.rect[2] and o.rect[1] <= y <= o.rect[3] and blk.area < o.area
+        for o in others
+    )
 
 
 def _inside_any(p: tuple[float, float], blocks: list[Block]) -> bool:

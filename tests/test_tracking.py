@@ -239,3 +239,36 @@ def test_same_coloured_joints_lost_together_get_their_own_blocks_back() -> None:
     assert np.all(tracks.state[back, shoulder] == JointState.MISSING)
     assert np.all(tracks.state[back, hip] == JointState.TRACKED)
     assert np.linalg.norm(tracks.xy[back, hip] - truth[back, hip], axis=1).max() < 1.0
+
+
+class _FringedVideo(FakeVideo):
+    """Frames where a few orange pixels sit on the red neck block's edge, as where a small red
+    block meets the skin of the chin in a far, low-resolution shot."""
+
+    def frame(self, index: int) -> np.ndarray:
+        img = super().frame(index).copy()
+        x, y = (int(round(v)) for v in self.positions[index, INDEX["neck"]])
+        img[y - 1 : y + 2, x - 4 : x - 1] = (25, 120, 240)  # BGR orange
+        return img
+
+
+def test_a_lost_block_does_not_take_another_colours_fringe() -> None:
+    # The right hand (orange) rests by the chin and is hidden for ten frames: the orange
+    # pixels on the neck block's edge lie in its window, but they are the red block's, not a
+    # block of their own, so the hand stays missing until it shows again.
+    pose = frontal_pose()
+    neck = pose[INDEX["neck"]]
+    pose[INDEX["r_hand"]] = neck + (-16.0, 4.0)
+    pose[INDEX["r_elbow"]] = neck + (-45.0, 50.0)
+    truth = np.repeat(pose[None], 30, axis=0)
+    hidden = {i: ("r_hand",) for i in range(5, 15)}
+    video = _FringedVideo(truth, hidden=hidden)
+    tracks = track(video, SimpleSuit())
+    hand = INDEX["r_hand"]
+    assert np.all(tracks.state[5:15, hand] == JointState.MISSING)
+    assert np.all(tracks.state[16:, hand] == JointState.TRACKED)
+    # back on its own block; the fringe, 7.5 px beside it, is merged into the hand's region
+    # and pulls its centroid by 1.4 px, before it hides as after (0.1 px without the fringe)
+    assert np.linalg.norm(tracks.xy[16:, hand] - truth[16:, hand], axis=1).max() < 2.0
+    assert np.linalg.norm(tracks.xy[:5, hand] - truth[:5, hand], axis=1).max() < 2.0
+    assert np.linalg.norm(tracks.xy[:, INDEX["neck"]] - neck, axis=1).max() < 2.0
