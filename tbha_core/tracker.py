@@ -71,6 +71,16 @@ _COARSE_AREA = 64
 #: A lost block is taken back only at about its own size (area ratio to the last size): a
 #: sliver or a patch of skin of a similar colour is not it (a face for the orange hand).
 _REACQUIRE_AREA = (0.3, 3.0)
+#: The joints whose block may be taken back smaller by its elongation (the lower bound above
+#: divided by the candidate's aspect) while its size was never measured on the block seen
+#: whole: a hip-joint block is seen at a slant through a whole clip filmed from 60° to the
+#: side (a quarter of its area at an aspect of 3-4: a square keeps its side and loses its
+#: width), and then the suit's typical size is not its size. Not once it was seen whole,
+#: nor for the limbs' blocks: at a slant there, they are the edge of a block turning away,
+#: whose centre misleads more than it tells (a full turn 44 -> 65 mm, punches and kicks
+#: 5-14 mm worse when every joint was allowed it).
+_SLANTS = np.zeros(N_JOINTS, dtype=bool)
+_SLANTS[[INDEX[j] for j in ("r_hip", "l_hip")]] = True
 #: Weight of the distance from where a long-lost joint was last seen, against that from the
 #: ancestor it is searched round, in the assignment of re-found blocks.
 _LAST_SEEN = 0.5
@@ -122,6 +132,8 @@ class Tracker:
         # How far each block's last region reached left, up, right and down of its centre.
         self.extent = np.full((N_JOINTS, 4), np.nan)
         self.lost = np.where(np.all(np.isfinite(self.pos), axis=1), 0, 1000).astype(int)
+        #: whether each joint's block size was measured on its own block, seen about whole
+        self.measured = np.all(np.isfinite(self.pos), axis=1)
         self.n_steps = 0
         self.bone_px = self._bone_px(self.pos, np.full(N_JOINTS, np.nan))
         self.min_px = max(4, int(round(6 * (self.height / 720.0) ** 2)))
@@ -606,12 +618,14 @@ class Tracker:
                 rx, ry = 0.5 * (win[0] + win[2]), 0.5 * (win[1] + win[3])
                 last = (float(self.pos[j, 0]), float(self.pos[j, 1]))
             log_size = math.log(size)
+            slant = bool(_SLANTS[j] and not self.measured[j])
             row = cost[a]
             for b, (bx, by) in enumerate(centres):
                 if not (win[0] <= bx < win[2] and win[1] <= by < win[3]):
                     continue
+                floor = _REACQUIRE_AREA[0] / (max(1.0, blocks[b].aspect) if slant else 1.0)
                 if lost and not (
-                    _REACQUIRE_AREA[0] <= blocks[b].area / size**2 <= _REACQUIRE_AREA[1]
+                    floor <= blocks[b].area / size**2 <= _REACQUIRE_AREA[1]
                     and self._plausible(j, blocks[b], xy)
                 ):
                     continue
@@ -636,6 +650,7 @@ class Tracker:
         if blk.merged:
             conf[j] = min(conf[j], _MERGED_CONFIDENCE)
         elif area_ratio > 0.6:
+            self.measured[j] = True
             self.size[j] = 0.9 * self.size[j] + 0.1 * blk.size
             (cx, cy), (x0, y0, x1, y1) = blk.centre, blk.rect
             self.extent[j] = (cx - x0, cy - y0, x1 - cx, y1 - cy)

@@ -272,3 +272,33 @@ def test_a_lost_block_does_not_take_another_colours_fringe() -> None:
     assert np.linalg.norm(tracks.xy[16:, hand] - truth[16:, hand], axis=1).max() < 2.0
     assert np.linalg.norm(tracks.xy[:5, hand] - truth[:5, hand], axis=1).max() < 2.0
     assert np.linalg.norm(tracks.xy[:, INDEX["neck"]] - neck, axis=1).max() < 2.0
+
+
+class _EdgeOnHipVideo(FakeVideo):
+    """Frames where the left hip joint's block (9 px) is seen at a slant, 3 x 6 px (a quarter of
+    its area), as a hip-joint block turned 70-75° from the camera, from frame ``edge_from``;
+    hidden before."""
+
+    edge_from = 10
+
+    def frame(self, index: int) -> np.ndarray:
+        if index in self._cache:
+            return self._cache[index]
+        img = draw(self.positions[index], self.width, self.height, hidden=("l_hip",))
+        if index >= self.edge_from:
+            x, y = (int(round(v)) for v in self.positions[index, INDEX["l_hip"]])
+            img[y - 3 : y + 3, x - 1 : x + 2] = (200, 80, 35)  # BGR blue, 3 x 6 px
+        self._cache[index] = img
+        return img
+
+
+def test_a_block_seen_edge_on_is_taken_back() -> None:
+    # A block never seen whole has the suit's typical size; turned nearly edge-on it shows a
+    # quarter of that area or less, which the re-acquisition's area check must not mistake
+    # for a sliver of something else: a square seen at a slant keeps its long side.
+    truth = np.repeat(frontal_pose()[None], 20, axis=0)
+    tracks = track(_EdgeOnHipVideo(truth), SimpleSuit())
+    j = INDEX["l_hip"]
+    assert np.all(tracks.state[:10, j] == JointState.MISSING)
+    assert np.all(tracks.state[12:, j] == JointState.TRACKED)
+    assert np.linalg.norm(tracks.xy[12:, j] - truth[12:, j], axis=1).max() < 1.5
