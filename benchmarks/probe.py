@@ -1,11 +1,11 @@
 """Probe cases for issue 5's suite: combinations neither earlier set has, to find failures.
 
-Made after the suite and the held-out cases, each combining two or three of the issue's
-variations (camera yaw with pitch and clutter, a rolled camera, dim light with motion blur on
-boxing, a near camera, squats and punches side-on). Their first run found three gross
-failures, all since fixed: start frames labelled wrong (a rolled march's left arm and leg
-traded blocks; a cluttered march at 45° yaw and 15° pitch read upside down) and a boxer's
-shoulder taking the hip joint's block for 44 frames. ``suite3d.py --set probe`` measures them.
+Made after the suite and the held-out cases, in three rounds of twelve, each case combining two
+or three of the issue's variations (camera yaw with pitch and clutter, a rolled camera, dim
+light with motion blur on boxing, a near or far camera at 640x480, squats and punches
+side-on, boxing in a cluttered room, a march from 60° to the side). Each round was run on
+the tracker the earlier rounds had fixed; the failures they found and what was done about
+them are in ``benchmarks/RESULTS.md``. ``suite3d.py --set probe`` measures them.
 """
 
 from __future__ import annotations
@@ -101,3 +101,136 @@ PROBE: dict[str, tuple[Clip, Suit | None]] = {
         "p-march-roll", proc("march", seed=49), BASE.replace(camera=cam(roll_deg=4.0)), "p12"
     ),
 }
+
+
+def _more(name: str, motion, settings, suit: Suit | None = None):  # type: ignore[no-untyped-def]
+    return name, _case(name, motion, settings, name, suit)
+
+
+#: A second and a third round, made after the first round's fixes.
+PROBE.update(
+    [
+        _more(
+            "q-jacks-y60-dim",
+            proc("jacks", seed=51),
+            BASE.replace(
+                camera=cam(yaw_deg=60),
+                light=LightSettings(exposure=0.6, flicker_amp=0.08, flicker_hz=1.0),
+            ),
+        ),
+        _more(
+            "q-wave-p20-1080",
+            proc("wave", seed=52),
+            BASE.replace(width=1920, height=1080, camera=cam(pitch_deg=20, height=2.3)),
+        ),
+        _more("q-punch-clut", proc("punch", seed=53), BASE.replace(background="cluttered")),
+        _more(
+            "q-kick-alt-y-30",
+            proc("kick", seed=54),
+            BASE.replace(camera=cam(yaw_deg=-30)),
+            ALT_SUIT,
+        ),
+        _more(
+            "q-turn-noise",
+            proc("turn", seed=55),
+            BASE.replace(effects=EffectsSettings(noise_sigma=6.0, jpeg_quality=35)),
+        ),
+        _more(
+            "q-squat-tall-p10",
+            proc("squat", height=1.95, seed=56),
+            BASE.replace(camera=cam(pitch_deg=10, height=1.9, distance=4.6)),
+        ),
+        _more(
+            "q-boxing-y-45",
+            _capture("Boxing_Toes.bvh", 1.0),
+            BASE.replace(camera=cam(yaw_deg=-45)),
+        ),
+        _more(
+            "q-hops-vga",
+            _capture("01_01.bvh", 2.0),
+            BASE.replace(width=640, height=480, camera=cam(distance=5.5)),
+        ),
+        _more("q-walk-roll-y20", walk, BASE.replace(camera=cam(yaw_deg=20, roll_deg=-3.0))),
+        _more(
+            "q-march-blur-short",
+            proc("march", height=1.6, seed=57),
+            BASE.replace(effects=EffectsSettings(shutter=0.5)),
+        ),
+        _more(
+            "q-wave-far-clut",
+            proc("wave", seed=58),
+            BASE.replace(camera=cam(distance=6.0), background="cluttered"),
+        ),
+        _more(
+            "q-jacks-heavy-tung",
+            proc("jacks", seed=59),
+            BASE.replace(
+                body=BodySettings(build=1.2), light=LightSettings(colour_cast=(1.0, 0.82, 0.58))
+            ),
+        ),
+        _more(
+            "r-march-vga-far",
+            proc("march", seed=61),
+            BASE.replace(width=640, height=480, camera=cam(distance=5.5)),
+        ),
+        _more(
+            "r-wave-vga-far-clut",
+            proc("wave", seed=62),
+            BASE.replace(width=640, height=480, camera=cam(distance=5.0), background="cluttered"),
+        ),
+        _more(
+            "r-punch-vga-far",
+            proc("punch", seed=63),
+            BASE.replace(width=640, height=480, camera=cam(distance=5.5)),
+        ),
+        _more(
+            "r-jacks-roll-y30",
+            proc("jacks", seed=64),
+            BASE.replace(camera=cam(yaw_deg=30, roll_deg=5.0)),
+        ),
+        _more("r-kick-roll", proc("kick", seed=65), BASE.replace(camera=cam(roll_deg=-5.0))),
+        _more(
+            "r-squat-p20-alt",
+            proc("squat", seed=66),
+            BASE.replace(camera=cam(pitch_deg=20, height=2.3)),
+            ALT_SUIT,
+        ),
+        _more(
+            "r-turn-1080-dim",
+            proc("turn", seed=67),
+            BASE.replace(
+                width=1920,
+                height=1080,
+                light=LightSettings(exposure=0.6, flicker_amp=0.1, flicker_hz=2.0),
+            ),
+        ),
+        _more(
+            "r-wave-near-blur",
+            proc("wave", seed=68),
+            BASE.replace(camera=cam(distance=3.2), effects=EffectsSettings(shutter=0.6)),
+        ),
+        _more(
+            "r-boxing-clut",
+            _capture("Boxing_Toes.bvh", 3.0),
+            BASE.replace(background="cluttered"),
+        ),
+        _more(
+            "r-walk-p15-noise",
+            walk,
+            BASE.replace(
+                camera=cam(pitch_deg=15, height=2.0),
+                effects=EffectsSettings(noise_sigma=7.0, jpeg_quality=30),
+            ),
+        ),
+        _more(
+            "r-march-tall-y-60",
+            proc("march", height=1.95, seed=69),
+            BASE.replace(camera=cam(yaw_deg=-60, distance=4.6)),
+        ),
+        _more(
+            "r-jacks-short-clut",
+            proc("jacks", height=1.55, seed=70),
+            BASE.replace(background="cluttered", body=BodySettings(build=0.85)),
+        ),
+    ]
+)
