@@ -207,18 +207,19 @@ class Tracker:
         found = self._search(image, {c: rs for c, rs in rects1.items() if rs}, pred)
         rest: dict[str, tuple[int, ...]] = {}
         done: dict[str, list[Block]] = {}
-        settles = {c: self._settled(small[c], near, found.get(c, [])) for c in live}
-        # a block that is only another colour's fringe is not taken (see _fringe)
-        settled = [(c, b) for c, own in settles.items() if c != BLACK for b in own.values()]
-        others = {c: [b for k, b in settled if k != c] for c in live}
+        settled: list[tuple[str, Block]] = []
         for colour, idx in live.items():
-            own = {j: blk for j, blk in settles[colour].items() if not _fringe(blk, others[colour])}
+            own = self._settled(small[colour], near, found.get(colour, []))
             for j, blk in own.items():
                 self._accept(j, blk, xy, conf)
+            if colour != BLACK:
+                settled += [(colour, blk) for blk in own.values()]
             left = tuple(j for j in idx if j not in own)
             if left:
                 rest[colour], done[colour] = left, list(own.values())
         if rest:
+            # a block that is only another colour's fringe is not taken (see _fringe)
+            others = {c: [b for k, b in settled if k != c] for c in rest}
             windows = self._windows(pred)
             wins = {c: [windows[j] for j in idx] for c, idx in rest.items()}
             rects = {c: _merge_rects([w for w in ws if w is not None]) for c, ws in wins.items()}
