@@ -77,8 +77,8 @@ _REACQUIRE_AREA = (0.3, 3.0)
 #: side (a quarter of its area at an aspect of 3-4: a square keeps its side and loses its
 #: width), and then the suit's typical size is not its size. Not once it was seen whole,
 #: nor for the limbs' blocks: at a slant there, they are the edge of a block turning away,
-#: whose centre misleads more than it tells (a full turn 44 -> 65 mm, punches and kicks
-#: 5-14 mm worse when every joint was allowed it).
+#: whose centre misleads more than it tells (allowed to hip joints seen whole, a full turn
+#: read 44 -> 65 mm; allowed to every joint, punches and kicks 5-14 mm worse).
 _SLANTS = np.zeros(N_JOINTS, dtype=bool)
 _SLANTS[[INDEX[j] for j in ("r_hip", "l_hip")]] = True
 #: Weight of the distance from where a long-lost joint was last seen, against that from the
@@ -624,12 +624,13 @@ class Tracker:
             for b, (bx, by) in enumerate(centres):
                 if not (win[0] <= bx < win[2] and win[1] <= by < win[3]):
                     continue
-                floor = _REACQUIRE_AREA[0] / (max(1.0, blocks[b].aspect) if slant else 1.0)
-                if lost and not (
-                    floor <= blocks[b].area / size**2 <= _REACQUIRE_AREA[1]
-                    and self._plausible(j, blocks[b], xy)
-                ):
-                    continue
+                if lost:
+                    floor = _REACQUIRE_AREA[0] / (max(1.0, blocks[b].aspect) if slant else 1.0)
+                    if not (
+                        floor <= blocks[b].area / size**2 <= _REACQUIRE_AREA[1]
+                        and self._plausible(j, blocks[b], xy)
+                    ):
+                        continue
                 d = math.hypot(bx - rx, by - ry)
                 row[b] = d / size + 2.0 * abs(log_sizes[b] - log_size)
                 if math.isfinite(last[0]) and math.isfinite(last[1]):
