@@ -128,6 +128,41 @@ def _score(b: Block, adjacency: float, typical: float | None) -> float:
     return adjacency * square * size * np.sqrt(b.area)
 
 
+#: Candidates within this factor of one size count as that size.
+_SIZE_SPREAD = 1.35
+
+
+def _typical_size(
+    found: Mapping[str, list[tuple[Block, float]]],
+) -> tuple[float | None, list[Block]]:
+    """The suit's block size on this frame, and each colour's best candidate of that size.
+
+    The suit's blocks are all one size, and every colour has one: the size that the most
+    colours have a candidate near (then the most candidates) is theirs. Taking each colour's
+    most block-like candidate instead, a cluttered room's posters, larger and as square,
+    outweighed a far actor's blocks (a 39 px "typical" block where the suit's are 9-10 px)."""
+    pool = [(b, adj, name) for name, lst in found.items() for b, adj in lst]
+    if not pool:
+        return None, []
+    best: tuple[int, int, float] = (0, 0, 0.0)
+    for b0, _, _ in pool:
+        near = [
+            (b, adj, n)
+            for b, adj, n in pool
+            if abs(np.log(b.size / b0.size)) <= np.log(_SIZE_SPREAD)
+        ]
+        key = (len({n for _, _, n in near}), len(near), b0.size)
+        if key[:2] > best[:2]:
+            best = key
+    s0 = best[2]
+    firsts = []
+    for lst in found.values():
+        close = [(b, adj) for b, adj in lst if abs(np.log(b.size / s0)) <= np.log(_SIZE_SPREAD)]
+        if close:
+            firsts.append(max(close, key=lambda t: _score(t[0], t[1], None))[0])
+    return float(np.median([b.size for b in firsts])), firsts
+
+
 def _block_sized(b: Block, typical: float | None) -> bool:
     """A candidate the size of a block: not a speck of skin, not a poster."""
     return typical is None or 0.4 <= b.size / typical <= 2.8
@@ -290,9 +325,7 @@ def _detect(
         blocks = find_blocks(weights, models[name].min_t, min_pixels=min_px, max_blocks=20)
         blocks = [b for b in blocks if _own_colour(c, b, name, models, white_level)]
         found[name] = [(b, _suit_adjacency(white, b)) for b in blocks]
-    # Typical block size: the best candidate of every colour, by the scale-free score.
-    firsts = [max(lst, key=lambda t: _score(t[0], t[1], None))[0] for lst in found.values() if lst]
-    typical = float(np.median([b.size for b in firsts])) if firsts else None
+    typical, firsts = _typical_size(found)
     # Adjacency again against the suit's own white, so that a wall no longer counts as suit.
     # Candidates are kept by their adjacency to anything white, and ranked by their
     # adjacency to the suit's own white, so that a wall no longer counts as suit.

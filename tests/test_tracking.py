@@ -302,3 +302,31 @@ def test_a_block_seen_edge_on_is_taken_back() -> None:
     assert np.all(tracks.state[:10, j] == JointState.MISSING)
     assert np.all(tracks.state[12:, j] == JointState.TRACKED)
     assert np.linalg.norm(tracks.xy[12:, j] - truth[12:, j], axis=1).max() < 1.5
+
+
+class _Still(FakeVideo):
+    """One given frame."""
+
+    def __init__(self, img: np.ndarray) -> None:
+        super().__init__(np.zeros((1, len(JOINTS), 2)), width=img.shape[1], height=img.shape[0])
+        self._cache[0] = img
+
+
+def test_a_far_actor_in_a_room_of_posters_is_labelled() -> None:
+    # The actor is far (5 px blocks); square posters of five suit colours, in white frames,
+    # hang on the wall, five times the blocks' size. The suit's block size is the one that
+    # most colours share, so the posters do not set it and every block is labelled.
+    xy = frontal_pose(640, 240)
+    xy[:, 1] += 200.0
+    img = draw(xy, block=5.0)
+    colours = SimpleSuit().colours
+    for k, name in enumerate(("red", "yellow", "blue", "cyan", "purple")):
+        x0, y0 = 40 + 120 * k, 40
+        img[y0 - 5 : y0 + 31, x0 - 5 : x0 + 31] = (235, 235, 235)
+        r, g, b = colours[name]
+        img[y0 : y0 + 26, x0 : x0 + 26] = (b, g, r)
+    ff = first_frame(_Still(img), SimpleSuit())
+    err = np.linalg.norm(ff.xy - xy, axis=1)
+    body = [j for j in range(len(JOINTS)) if JOINTS[j] != "head"]
+    assert np.all(err[body] < 1.5), dict(zip(JOINTS, err.round(1), strict=True))
+    assert ff.block_size < 8.0
