@@ -1,6 +1,6 @@
 """Probe cases for issue 5's suite: combinations neither earlier set has, to find failures.
 
-Made after the suite and the held-out cases, in three rounds of twelve, each case combining two
+Made after the suite and the held-out cases, in four rounds of twelve, each case combining two
 or three of the issue's variations (camera yaw with pitch and clutter, a rolled camera, dim
 light with motion blur on boxing, a near or far camera at 640x480, squats and punches
 side-on, boxing in a cluttered room, a march from 60° to the side). Each round was run on
@@ -107,7 +107,7 @@ def _more(name: str, motion, settings, suit: Suit | None = None):  # type: ignor
     return name, _case(name, motion, settings, name, suit)
 
 
-#: A second and a third round, made after the first round's fixes.
+#: Rounds two to four, each made after the last round's fixes.
 PROBE.update(
     [
         _more(
@@ -231,6 +231,78 @@ PROBE.update(
             "r-jacks-short-clut",
             proc("jacks", height=1.55, seed=70),
             BASE.replace(background="cluttered", body=BodySettings(build=0.85)),
+        ),
+        _more(
+            "t-wave-y45p20-dim",
+            proc("wave", seed=71),
+            BASE.replace(
+                camera=cam(yaw_deg=45, pitch_deg=20, height=2.3),
+                light=LightSettings(exposure=0.6, flicker_amp=0.1, flicker_hz=2.0),
+            ),
+        ),
+        _more(
+            "t-kick-1080-blur",
+            proc("kick", seed=72),
+            BASE.replace(width=1920, height=1080, effects=EffectsSettings(shutter=0.5)),
+        ),
+        _more(
+            "t-boxing-alt-clut",
+            _capture("Boxing_Toes.bvh", 5.0),
+            BASE.replace(background="cluttered"),
+            ALT_SUIT,
+        ),
+        _more(
+            "t-hops-tall",
+            _capture("01_01.bvh", 4.0),
+            BASE.replace(camera=cam(distance=5.5), body=BodySettings(build=1.1)),
+        ),
+        _more("t-squat-near", proc("squat", seed=73), BASE.replace(camera=cam(distance=3.2))),
+        _more(
+            "t-kick-short-y30",
+            proc("kick", height=1.55, seed=74),
+            BASE.replace(camera=cam(yaw_deg=30)),
+        ),
+        _more(
+            "t-wave-noise-roll",
+            proc("wave", seed=75),
+            BASE.replace(
+                camera=cam(roll_deg=3.0),
+                effects=EffectsSettings(noise_sigma=6.0, jpeg_quality=35),
+            ),
+        ),
+        _more(
+            "t-punch-1080-tung-y-45",
+            proc("punch", seed=76),
+            BASE.replace(
+                width=1920,
+                height=1080,
+                camera=cam(yaw_deg=-45),
+                light=LightSettings(colour_cast=(1.0, 0.8, 0.55)),
+            ),
+        ),
+        _more(
+            "t-hops-clut",
+            _capture("01_01.bvh", 1.5),
+            BASE.replace(camera=cam(distance=5.5), background="cluttered"),
+        ),
+        _more(
+            "t-walk-dim-blur",
+            walk,
+            BASE.replace(
+                light=LightSettings(exposure=0.6, flicker_amp=0.1, flicker_hz=1.5),
+                effects=EffectsSettings(shutter=0.5),
+            ),
+        ),
+        _more(
+            "t-jacks-p15-far",
+            proc("jacks", seed=77),
+            BASE.replace(camera=cam(pitch_deg=15, height=2.0, distance=5.5)),
+        ),
+        _more(
+            "t-march-alt-vga-clut",
+            proc("march", seed=78),
+            BASE.replace(width=640, height=480, background="cluttered"),
+            ALT_SUIT,
         ),
     ]
 )
