@@ -119,22 +119,19 @@ class _Model:
         present = set(joints)
         self.children: dict[int, list[int]] = {j: [] for j in joints}
         self.roots: list[int] = []
+        #: each joint's parent in the model (its nearest present ancestor)
+        self.up: dict[int, int] = {}
         for j in joints:
             p = self._parent(j, present)
             if p < 0:
                 self.roots.append(j)
             else:
                 self.children[p].append(j)
-        self.pair: dict[int, np.ndarray] = {}
+                self.up[j] = p
+        self.pair = {j: self._pair_costs(p, j) for j, p in self.up.items()}
         #: child -> (grandparent candidate + missing, child candidate + missing) costs, for
         #: when the child's parent is labelled missing
         self.skip: dict[int, np.ndarray] = {}
-        self.up: dict[int, int] = {}
-        for j in joints:
-            p = self._parent(j, present)
-            if p >= 0:
-                self.up[j] = p
-                self.pair[j] = self._pair_costs(p, j)
         for j, p in self.up.items():
             if p in self.up:
                 skip = self._pair_costs(self.up[p], j, one_bone=False)

@@ -141,25 +141,23 @@ def _typical_size(
     colours have a candidate near (then the most candidates) is theirs. Taking each colour's
     most block-like candidate instead, a cluttered room's posters, larger and as square,
     outweighed a far actor's blocks (a 39 px "typical" block where the suit's are 9-10 px)."""
-    pool = [(b, adj, name) for name, lst in found.items() for b, adj in lst]
-    if not pool:
+    sizes = [b.size for lst in found.values() for b, _ in lst]
+    if not sizes:
         return None, []
-    best: tuple[int, int, float] = (0, 0, 0.0)
-    for b0, _, _ in pool:
-        near = [
-            (b, adj, n)
-            for b, adj, n in pool
-            if abs(np.log(b.size / b0.size)) <= np.log(_SIZE_SPREAD)
-        ]
-        key = (len({n for _, _, n in near}), len(near), b0.size)
-        if key[:2] > best[:2]:
-            best = key
-    s0 = best[2]
-    firsts = []
-    for lst in found.values():
-        close = [(b, adj) for b, adj in lst if abs(np.log(b.size / s0)) <= np.log(_SIZE_SPREAD)]
-        if close:
-            firsts.append(max(close, key=lambda t: _score(t[0], t[1], None))[0])
+
+    def near(s: float, lst: list[tuple[Block, float]]) -> list[tuple[Block, float]]:
+        return [(b, adj) for b, adj in lst if abs(np.log(b.size / s)) <= np.log(_SIZE_SPREAD)]
+
+    def support(s: float) -> tuple[int, int]:  # (colours, candidates) near size s
+        counts = [len(near(s, lst)) for lst in found.values()]
+        return sum(k > 0 for k in counts), sum(counts)
+
+    s0 = max(sizes, key=support)  # the first of the best, as the candidates come
+    firsts = [
+        max(c, key=lambda t: _score(t[0], t[1], None))[0]
+        for lst in found.values()
+        if (c := near(s0, lst))
+    ]
     return float(np.median([b.size for b in firsts])), firsts
 
 

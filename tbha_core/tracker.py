@@ -207,18 +207,17 @@ class Tracker:
         found = self._search(image, {c: rs for c, rs in rects1.items() if rs}, pred)
         rest: dict[str, tuple[int, ...]] = {}
         done: dict[str, list[Block]] = {}
-        settled: list[tuple[str, Block]] = []
+        owns: dict[str, dict[int, Block]] = {}
         for colour, idx in live.items():
-            own = self._settled(small[colour], near, found.get(colour, []))
+            own = owns[colour] = self._settled(small[colour], near, found.get(colour, []))
             for j, blk in own.items():
                 self._accept(j, blk, xy, conf)
-            if colour != BLACK:
-                settled += [(colour, blk) for blk in own.values()]
             left = tuple(j for j in idx if j not in own)
             if left:
                 rest[colour], done[colour] = left, list(own.values())
         if rest:
             # a block that is only another colour's fringe is not taken (see _fringe)
+            settled = [(c, b) for c, own in owns.items() if c != BLACK for b in own.values()]
             others = {c: [b for k, b in settled if k != c] for c in rest}
             windows = self._windows(pred)
             wins = {c: [windows[j] for j in idx] for c, idx in rest.items()}
