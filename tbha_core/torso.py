@@ -33,7 +33,7 @@ from tbha_core.camera import Camera
 from tbha_core.lsq import data_only_loss
 from tbha_core.skeleton import INDEX, N_JOINTS, PARENT, rest_pose
 from tbha_core.torso_ambiguity import FacingSettings, choose_path
-from tbha_core.torso_problem import TorsoProblem
+from tbha_core.torso_problem import TorsoProblem, level_sight, sight_weight
 
 log = logging.getLogger(__name__)
 
@@ -172,6 +172,17 @@ class TorsoSettings:
                   invisible to one camera (it trades against the torso's proportions), a
                   real bow is not.
     rot_accel:    typical angular acceleration, rad/s²; lin_accel: linear, m/s².
+    sight_accel:  the pelvis's typical level acceleration along the line of sight, m/s²
+                  (soft-L1; 0: no such prior). Along the line of sight one camera sees the
+                  torso's distance only by its image size, which a squat's riding blocks
+                  and forward lean shrink: a squat filmed from 20° above stood 0.9 m too far
+                  at the bottom, and every bone read from the clip came out long. People
+                  seldom move their pelvis toward or away from the camera in a sustained
+                  way; when they do, they walk (little acceleration) or jump, and a jump
+                  shows in the image as the pelvis's vertical acceleration:
+    sight_hop_share: that share of the pelvis's vertical acceleration in the image (the
+                  largest within a quarter of a second) replaces ``sight_accel`` where it
+                  is larger, so that a forward jump may push off.
     """
 
     sigma_px: float = 1.0
@@ -185,6 +196,8 @@ class TorsoSettings:
     sigma_hip_forward_m: float = 0.01
     rot_accel: float = 30.0
     lin_accel: float = 4.0
+    sight_accel: float = 0.5
+    sight_hop_share: float = 0.5
     max_nfev: int = 30
     jacobian: str = "analytic"
 
@@ -265,6 +278,7 @@ def fit_torso(
     # per-frame pseudo-observations so that their balance does not change with the length
     dims_weight = np.sqrt(max(n, 1) / DIMS_PRIOR_FRAMES)
     basis = np.stack([model_from_dims(d)[idx] for d in np.eye(len(_DIMS))], axis=-1)
+    spine_m = float(np.linalg.norm(torso_model(groups)[INDEX["neck"]]))  # hip to neck
     prob = TorsoProblem(
         uv,
         blocks,
@@ -282,6 +296,8 @@ def fit_torso(
         np.sqrt(observed[:, :3].sum(axis=1)),
         fps**2 / s.rot_accel,
         fps**2 / s.lin_accel,
+        level_sight(t_start, up),
+        sight_weight(xy, weight, fps, spine_m, s.sight_accel, s.sight_hop_share),
     )
     x0 = np.concatenate([dims_start[1:], np.column_stack([rv0, t_start]).ravel()])
     if s.jacobian == "analytic":

@@ -9,7 +9,8 @@ rotation vector (a rotation applied before ``R_base``) and a translation. Residu
 2. the lean from the world's up, forwards-or-backwards and sideways, soft-L1;
 3. the facing prior: the torso turned away while its front blocks are seen;
 4. the dimensions against those read off the upright frames;
-5. the pose's acceleration from frame to frame.
+5. the pose's acceleration from frame to frame;
+6. the translation's acceleration along the level line of sight, soft-L1.
 
 The Jacobian is exact, so that the solver does not spend 27 residual evaluations per
 iteration on differencing (a minute's fit: 2.2 of its 4.6 s). The derivative of a rotation
@@ -21,7 +22,11 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.ndimage import maximum_filter1d
+from scipy.signal import savgol_filter
 from scipy.spatial.transform import Rotation
+
+from tbha_core.skeleton import INDEX
 
 #: Half-length (metres) of the trunk's up drawn from each block to find its image direction.
 UP_STEP_M = 0.05
@@ -93,6 +98,8 @@ class TorsoProblem:
         n_front: np.ndarray,
         w_rot: float,
         w_lin: float,
+        sight: np.ndarray | None = None,
+        w_sight: np.ndarray | float = 0.0,
     ) -> None:
         self.uv, self.blocks = uv, blocks
         self.w_across, self.w_up = w_across, w_up
@@ -108,6 +115,11 @@ class TorsoProblem:
         self.nd = dims_basis.shape[-1] - 1
         self.n_var = self.nd + 6 * self.n
         self._acc = _acceleration_matrix(self.n, self.nd, self.w_acc)
+        on = sight is not None and self.n >= 3 and np.any(np.asarray(w_sight) > 0)
+        self.sight = np.asarray(sight, dtype=float) if on else np.zeros((self.n, 3))
+        self.w_sight = (
+            np.broadcast_to(np.asarray(w_sight, dtype=float), (self.n,))[1:-1] if on else None
+        )
         self._structure()
 
     @property
@@ -159,7 +171,19 @@ class TorsoProblem:
         out.append(self._facing(R, poses[:, 3:])[0])
         out.append((x[: self.nd] - self.dims_img) / self.sig_dims)
         out.append(self._acc @ x)
+        out.append(self._along_sight(poses[:, 3:])[0])
         return np.concatenate(out)
+
+    def _along_sight(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n - 2,) the translation's acceleration along the level line of sight, soft-L1,
+        and its (n - 2, 9) derivative by the three frames' translations."""
+        if self.w_sight is None:
+            return np.zeros(0), np.zeros((0, 9))
+        d = self.sight[1:-1]
+        a = np.sum(d * (t[:-2] - 2.0 * t[1:-1] + t[2:]), axis=-1) * self.w_sight
+        g, dg = _soft_l1(a)
+        coef = np.array([1.0, -2.0, 1.0])[None, :, None] * d[:, None, :]  # (n - 2, 3, 3)
+        return g, (coef * (self.w_sight * dg)[:, None, None]).reshape(-1, 9)
 
     def _lean(self, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n, 2) lean residuals and their (n, 2, 3) derivative by the frame's rotation
@@ -235,7 +259,13 @@ class TorsoProblem:
         _, f_rot, f_t = self._facing(R, t)
         d_face = np.concatenate([np.einsum("fa,fab->fb", f_rot, Jl), f_t], axis=1)
         data = np.concatenate(
-            [d_rep.ravel(), (d_lean @ Jl).ravel(), d_face.ravel(), self._tail]
+            [
+                d_rep.ravel(),
+                (d_lean @ Jl).ravel(),
+                d_face.ravel(),
+                self._tail,
+                self._along_sight(t)[1].ravel(),
+            ]
         )  # the order of :meth:`_structure`'s entries
         return sp.csr_matrix((data, self._indices, self._indptr), shape=self._shape)
 
@@ -253,6 +283,7 @@ class TorsoProblem:
             pose_cols.ravel(),  # facing: rotation and translation
             np.arange(nd),  # the dimensions' prior
             acc.indices,
+            pose_cols[self._sight_frames(), 3:].ravel(),  # along the sight: translations
         ]
         per_row = np.concatenate(
             [
@@ -261,6 +292,7 @@ class TorsoProblem:
                 np.full(n, 6),
                 np.ones(nd, dtype=np.int64),
                 np.diff(acc.indptr),
+                np.full(len(self._sight_frames()), 9),
             ]
         )
         self._indices = np.concatenate(cols).astype(np.int32)
@@ -268,11 +300,57 @@ class TorsoProblem:
         self._tail = np.concatenate([1.0 / self.sig_dims, acc.data])
         self._shape = (per_row.size, self.n_var)
 
+    def _sight_frames(self) -> np.ndarray:
+        """(n - 2, 3) each along-sight row's three frames (none without the prior)."""
+        if self.w_sight is None:
+            return np.zeros((0, 3), dtype=np.int64)
+        return np.arange(self.n - 2)[:, None] + np.arange(3)
+
     def pattern(self, x: np.ndarray) -> sp.csr_matrix:
         """Which unknowns each residual depends on (for finite differences, to check)."""
         J = self.jacobian(x)
         J.data[:] = 1.0
         return J
+
+
+def level_sight(t: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """(F, 3) unit lines of sight to the points ``t`` (F, 3), camera frame, made level (their
+    component along the world's ``up`` removed), so that a hop's or a squat's vertical
+    acceleration does not count along them."""
+    d = t - np.outer(t @ up, up)
+    return d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+
+
+def sight_weight(
+    xy: np.ndarray,
+    weight: np.ndarray,
+    fps: float,
+    spine_m: float,
+    floor: float,
+    hop_share: float,
+) -> np.ndarray:
+    """(F,) the weight of each frame's acceleration along the level line of sight: fps² over
+    its standard deviation, ``floor`` m/s² or ``hop_share`` of the pelvis's vertical
+    acceleration in the image where that is larger, the largest within a quarter of a second
+    (:class:`tbha_core.torso.TorsoSettings`); 0 everywhere when ``floor`` is 0.
+
+    xy (F, 16, 2) gap-filled px, weight (F, 16) > 0 where observed; the image is put in
+    metres by the hip-to-neck distance ``spine_m``, measured where it is longest (upright).
+    """
+    n = xy.shape[0]
+    if floor <= 0:
+        return np.zeros(n)
+    hip, neck = INDEX["hip"], INDEX["neck"]
+    ok = (weight[:, hip] > 0) & (weight[:, neck] > 0)
+    window = 2 * int(round(0.15 * fps)) + 1
+    sigma = np.full(n, float(floor))
+    if n >= window and ok.sum() >= 3:
+        spine_px = np.percentile(np.linalg.norm(xy[ok, neck] - xy[ok, hip], axis=-1), 90.0)
+        metres = spine_m / max(float(spine_px), 1e-9)
+        acc = np.abs(savgol_filter(xy[:, hip, 1], window, 2, deriv=2)) * fps**2 * metres
+        near = maximum_filter1d(acc, 2 * int(round(0.25 * fps)) + 1)
+        sigma = np.maximum(sigma, hop_share * near)
+    return fps**2 / sigma
 
 
 def _acceleration_matrix(n: int, nd: int, w: np.ndarray) -> sp.csr_matrix:

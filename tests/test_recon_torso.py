@@ -36,7 +36,7 @@ from tbha_core.torso_ambiguity import (
     lean_cost,
     up_from_pitch,
 )
-from tbha_core.torso_problem import TorsoProblem
+from tbha_core.torso_problem import TorsoProblem, level_sight, sight_weight
 
 F, CX, CY = 1000.0, 639.5, 359.5
 K = np.array([[F, 0, CX], [0, F, CY], [0, 0, 1.0]])
@@ -163,7 +163,9 @@ def test_squat_torso_refitted_with_the_blocks_its_limbs_carry() -> None:
     arms held forward take the shoulders'. Fitted rigidly, the torso leans too little and
     stands too far; fitted again with those blocks placed on the first pass's limbs it comes
     much closer. Blocks where the renderer sews them, projected exactly (no tracker).
-    Measured (3 s squat, seed 0): 237 mm without the refit, 153 mm with it."""
+    Measured (3 s squat, seed 0): 215 mm without the refit, 180 mm with it (237 and 153
+    before the prior on the pelvis's acceleration along the line of sight, which on this
+    projected squat costs the refit 27 mm while on the rendered squats it gains 3-100)."""
     from tbha_core.metrics import mpjpe_mm
     from tbha_core.reconstruction import ReconstructOptions, reconstruct
     from tbha_core.render.body import BodyShape, blocks, primitives
@@ -188,7 +190,7 @@ def test_squat_torso_refitted_with_the_blocks_its_limbs_carry() -> None:
     rigid = reconstruct(tracks, cam, height=1.75, options=ReconstructOptions(torso_refit=False))
     assert refit.meta["torso_ride_share"] > 0.1
     err, err_rigid = mpjpe_mm(refit.xyz, m.positions), mpjpe_mm(rigid.xyz, m.positions)
-    assert err < err_rigid - 50.0
+    assert err < err_rigid - 25.0
     assert err < 190.0
 
 
@@ -209,7 +211,8 @@ def test_torso_refit_rejected_where_the_blocks_do_not_ride() -> None:
 
 
 def _torso_problem(n: int = 7, seed: int = 3, margin: float = 0.1):  # type: ignore[no-untyped-def]
-    """A small torso problem away from its optimum: turned and leaning frames, blocks off."""
+    """A small torso problem away from its optimum: turned and leaning frames, blocks off,
+    the translation's acceleration along the line of sight weighted differently per frame."""
     rng = np.random.default_rng(seed)
     model = torso_model(prior_groups(1.75))
     dims = np.concatenate([dims_from_model(model), [0.01, 0.0, 0.02, 0.03]])
@@ -225,6 +228,7 @@ def _torso_problem(n: int = 7, seed: int = 3, margin: float = 0.1):  # type: ign
         uv, rng.normal(0.0, 0.05, (n, k, 3)), w, w / 2, (F, CX, CY), basis, float(dims[0]),
         dims[1:] * 1.05, np.full(dims.size - 1, 0.02), R_base, up_from_pitch(5.0),
         (0.1, 0.05, 0.1), margin, rng.uniform(0.0, 1.7, n), 900.0 / 30.0, 900.0 / 4.0,
+        level_sight(t, up_from_pitch(5.0)), rng.uniform(300.0, 1800.0, n),
     )  # fmt: skip
     x = np.concatenate([dims[1:], np.column_stack([rv, t]).ravel()])
     return prob, x
@@ -241,6 +245,8 @@ def test_torso_fit_jacobian_is_the_derivative_of_its_residuals(margin: float) ->
     face = slice(prob.n_reproj + 2 * prob.n, prob.n_reproj + 3 * prob.n)
     active = np.count_nonzero(np.any(J_fd[face] != 0, axis=1))
     assert active == (prob.n if margin > 1.0 else 1)  # measured: 1 of 7 frames at 0.1
+    sight = slice(J.shape[0] - (prob.n - 2), J.shape[0])  # the last rows
+    assert np.count_nonzero(J_fd[sight]) == 9 * (prob.n - 2)  # three frames' translations
 
 
 def test_torso_fit_analytic_and_finite_difference_jacobians_agree() -> None:
@@ -261,3 +267,29 @@ def test_torso_fit_analytic_and_finite_difference_jacobians_agree() -> None:
         fit_torso(
             xy, observed.astype(float), cam, prior_groups(1.75), 30.0, TorsoSettings(jacobian="x")
         )
+
+
+def test_a_hop_frees_the_pelvis_to_move_along_the_line_of_sight() -> None:
+    """The prior on the pelvis's level acceleration along the line of sight holds a squat's
+    torso (its blocks ride on the limbs and leave its distance to a prior) but must let a
+    forward jump push off: where half the pelvis's vertical acceleration in the image is
+    more than the prior's 0.5 m/s², the prior loosens to it. Measured on rendered clips
+    (max-filtered over half a second): squats' pelvis at 0.6-2.9 m/s², CMU hops' at
+    12-20 m/s² (median)."""
+    fps, n = 30.0, 120
+    t = np.arange(n) / fps
+    px_per_m = 200.0  # a 0.52 m hip-to-neck distance is 104 px
+    xy = np.zeros((n, 16, 2))
+    xy[:, INDEX["neck"], 1] = -0.52 * px_per_m
+    squat = 0.2 * (1 - np.cos(2 * np.pi * 0.33 * t))  # metres down, at most 0.86 m/s²
+    xy[:, INDEX["hip"], 1] = squat * px_per_m
+    weight = np.ones((n, 16))
+    w = sight_weight(xy, weight, fps, 0.52, 0.5, 0.5)
+    np.testing.assert_allclose(w, fps**2 / 0.5)  # a squat: the floor everywhere
+    hop = np.where((t > 2.0) & (t < 2.4), -0.5 * 9.81 * (t - 2.0) * (2.4 - t) * 4, 0.0)
+    xy[:, INDEX["hip"], 1] = (squat + hop) * px_per_m
+    w = sight_weight(xy, weight, fps, 0.52, 0.5, 0.5)
+    sigma = fps**2 / w
+    assert np.all(sigma[(t > 2.0) & (t < 2.4)] > 4.0)  # loosened through the hop
+    assert np.allclose(sigma[(t < 1.5) | (t > 2.9)], 0.5)  # and only there
+    assert not np.any(sight_weight(xy, weight, fps, 0.52, 0.0, 0.5))  # 0: no prior
