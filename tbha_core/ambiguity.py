@@ -179,10 +179,12 @@ def _unary_limits(
     sigma_limit: float,
     posture_weight: float = 0.0,
     balance_weight: float = 0.0,
+    up: np.ndarray | None = None,
 ) -> np.ndarray:
     """(F, S) cost of impossible joint angles of each combination, the rest of the body fixed,
     plus ``posture_weight`` times the posture prior (straighter hinges preferred) and
-    ``balance_weight`` times the balance prior (feet under the body)."""
+    ``balance_weight`` times the balance prior (feet under the body, level with the world's
+    ``up``)."""
     n, S = cand.points.shape[:2]
     cost = np.zeros((n, S))
     for s in range(S):
@@ -192,7 +194,7 @@ def _unary_limits(
         if posture_weight:
             cost[:, s] += posture_weight * np.sum(posture_costs(pose), axis=-1)
         if balance_weight:
-            cost[:, s] += balance_weight * np.sum(balance_costs(pose), axis=-1)
+            cost[:, s] += balance_weight * np.sum(balance_costs(pose, up=up), axis=-1)
     return cost
 
 
@@ -266,6 +268,7 @@ def resolve_limbs(
     balance_weight: float = 0.0,
     ambiguity_gap_m: float = 0.03,
     area: AreaEvidence | None = None,
+    up: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Place every limb joint on its ray, choosing roots over the clip.
 
@@ -274,7 +277,8 @@ def resolve_limbs(
     m/s². Returns ``(points, missed, ambiguous)``: the full pose (F, 16, 3), bool (F, 16)
     where a ray missed its bone sphere, bool (F, 16) where the chosen root was within
     ``ambiguity_gap_m`` of the other one. area: the tracked blocks' areas, scored against
-    each root combination's (:class:`AreaEvidence`).
+    each root combination's (:class:`AreaEvidence`). up: the world's up in the camera frame,
+    which levels the balance prior's depth (None: the camera's -Y).
     """
     pts = np.array(torso, dtype=float)
     scale = _area_scale(area, pts) if area is not None else None
@@ -302,6 +306,7 @@ def resolve_limbs(
             sigma_limit,
             posture_weight,
             balance_weight if len(group) > 1 else 0.0,
+            up,
         )
         if area is not None and scale is not None:
             unary = unary + _area_costs(base, cand, joints, area, scale)

@@ -173,19 +173,28 @@ def posture_costs(p: np.ndarray) -> np.ndarray:
     return np.stack(out, axis=-1)
 
 
-def balance_costs(p: np.ndarray, tolerance_m: float = 0.15) -> np.ndarray:
-    """A weak preference (..., 1) for feet below the body: the squared depth distance (camera
-    frame, metres beyond ``tolerance_m``, in units of it) of the feet's midpoint from the
-    trunk's centre of mass (pelvis, chest and neck weighted 0.5, 0.3, 0.2).
+def balance_costs(
+    p: np.ndarray, tolerance_m: float = 0.15, up: np.ndarray | None = None
+) -> np.ndarray:
+    """A weak preference (..., 1) for feet below the body: the squared level depth distance
+    (metres beyond ``tolerance_m``, in units of it) of the feet's midpoint from the trunk's
+    centre of mass (pelvis, chest and neck weighted 0.5, 0.3, 0.2).
 
     A person standing, walking or squatting keeps the feet under the body; legs thrown behind
-    while the torso leans forward would topple. Depth is along the camera's axis, which is
-    roughly horizontal for a camera framing a standing person.
+    while the torso leans forward would topple. Depth is along the camera's axis made level:
+    with its component along the world's ``up`` (camera frame; None: the camera's own -Y)
+    removed, so that a camera looking down, which sees the feet farther than the trunk by
+    the sine of its pitch times the leg's length, does not count that as the feet behind.
     """
+    axis = np.array([0.0, 0.0, 1.0])
+    if up is not None:
+        u = np.asarray(up, dtype=float) / np.linalg.norm(up)
+        axis = axis - axis @ u * u
+        axis /= np.linalg.norm(axis)
     com = (
-        0.5 * p[..., INDEX["hip"], 2]
-        + 0.3 * p[..., INDEX["chest"], 2]
-        + 0.2 * p[..., INDEX["neck"], 2]
-    )
-    feet = 0.5 * (p[..., INDEX["r_foot"], 2] + p[..., INDEX["l_foot"], 2])
+        0.5 * p[..., INDEX["hip"], :]
+        + 0.3 * p[..., INDEX["chest"], :]
+        + 0.2 * p[..., INDEX["neck"], :]
+    ) @ axis
+    feet = 0.5 * (p[..., INDEX["r_foot"], :] + p[..., INDEX["l_foot"], :]) @ axis
     return (np.maximum(0.0, np.abs(feet - com) - tolerance_m) / tolerance_m)[..., None] ** 2

@@ -230,6 +230,7 @@ def _reconstruct_once(
         posture_weight=settings.dp_posture,
         balance_weight=settings.dp_balance,
         area=area,
+        up=fit.up,
     )
     f = camera.f
     rep: dict[str, object] = {

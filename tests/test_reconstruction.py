@@ -411,3 +411,24 @@ def test_a_minute_of_video_reconstructs_whole(march: Motion) -> None:
     log.info("1800 frames: %.1f s in all", pts.meta["seconds"])
     assert pts.n_frames == 1800 and np.all(np.isfinite(pts.xyz[~tracks.missing]))
     assert mpjpe_mm(pts.xyz, m.positions) < 50.0  # measured 38
+
+
+def test_the_balance_prior_is_level_under_a_camera_looking_down() -> None:
+    """Feet under the body is a level fact: seen from 20° above, a standing actor's feet are
+    0.3 m farther along the camera's axis than the trunk, which the balance prior read as
+    the feet thrown behind (a squat filmed from 20° above, tracked: 85.5 mm before it was
+    levelled, 47.6 after). With the world's up it costs nothing; along the camera's own
+    axis it did."""
+    from tbha_core.limits import balance_costs
+
+    m = procedural_motion("squat", height=1.75, duration=1.0, fps=30.0, seed=0)
+    cam = frontal_camera_on(m, 3.5, height=2.2, pitch_deg=20.0)
+    standing = cam.to_camera(m.positions[:1])  # frame 0 stands upright
+    up = cam.R @ np.array([0.0, 1.0, 0.0])  # the world's up in the camera frame
+    assert balance_costs(standing, up=up)[0, 0] == 0.0
+    assert balance_costs(standing)[0, 0] > 1.0  # the camera's axis: feet 'behind'
+    # a level camera's axis is level already
+    cam0 = frontal_camera_on(m, 3.5, height=1.0, pitch_deg=0.0)
+    level = cam0.to_camera(m.positions[:1])
+    up0 = cam0.R @ np.array([0.0, 1.0, 0.0])
+    assert balance_costs(level)[0, 0] == pytest.approx(balance_costs(level, up=up0)[0, 0])
