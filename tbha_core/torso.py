@@ -181,8 +181,8 @@ class TorsoSettings:
                   way; when they do, they walk (little acceleration) or jump, and a jump
                   shows in the image as the pelvis's vertical acceleration:
     sight_hop_share: that share of the pelvis's vertical acceleration in the image (the
-                  largest within a quarter of a second) replaces ``sight_accel`` where it
-                  is larger, so that a forward jump may push off.
+                  largest within a quarter of a second either side) replaces
+                  ``sight_accel`` where it is larger, so that a forward jump may push off.
     """
 
     sigma_px: float = 1.0

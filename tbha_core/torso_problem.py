@@ -317,7 +317,8 @@ def level_sight(t: np.ndarray, up: np.ndarray) -> np.ndarray:
     """(F, 3) unit lines of sight to the points ``t`` (F, 3), camera frame, made level (their
     component along the world's ``up`` removed), so that a hop's or a squat's vertical
     acceleration does not count along them."""
-    d = t - np.outer(t @ up, up)
+    u = np.asarray(up, dtype=float) / np.linalg.norm(up)
+    d = t - np.outer(t @ u, u)
     return d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
 
 
@@ -332,7 +333,7 @@ def sight_weight(
     """(F,) the weight of each frame's acceleration along the level line of sight: fps² over
     its standard deviation, ``floor`` m/s² or ``hop_share`` of the pelvis's vertical
     acceleration in the image where that is larger, the largest within a quarter of a second
-    (:class:`tbha_core.torso.TorsoSettings`); 0 everywhere when ``floor`` is 0.
+    either side (:class:`tbha_core.torso.TorsoSettings`); 0 everywhere when ``floor`` is 0.
 
     xy (F, 16, 2) gap-filled px, weight (F, 16) > 0 where observed; the image is put in
     metres by the hip-to-neck distance ``spine_m``, measured where it is longest (upright).
