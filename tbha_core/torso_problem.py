@@ -277,13 +277,14 @@ class TorsoProblem:
         rep = np.concatenate([np.broadcast_to(np.arange(nd), (n, nd)), pose_cols], axis=1)
         acc = self._acc.tocsr()
         acc.sort_indices()
+        sight = self._sight_frames()
         cols = [
             np.broadcast_to(rep[:, None, None, :], (n, k, 2, nd + 6)).ravel(),  # reprojection
             np.broadcast_to(pose_cols[:, None, :3], (n, 2, 3)).ravel(),  # lean: rotation
             pose_cols.ravel(),  # facing: rotation and translation
             np.arange(nd),  # the dimensions' prior
             acc.indices,
-            pose_cols[self._sight_frames(), 3:].ravel(),  # along the sight: translations
+            pose_cols[sight, 3:].ravel(),  # along the sight: translations
         ]
         per_row = np.concatenate(
             [
@@ -292,7 +293,7 @@ class TorsoProblem:
                 np.full(n, 6),
                 np.ones(nd, dtype=np.int64),
                 np.diff(acc.indptr),
-                np.full(len(self._sight_frames()), 9),
+                np.full(len(sight), 9),
             ]
         )
         self._indices = np.concatenate(cols).astype(np.int32)
