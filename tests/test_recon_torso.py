@@ -165,7 +165,8 @@ def test_squat_torso_refitted_with_the_blocks_its_limbs_carry() -> None:
     much closer. Blocks where the renderer sews them, projected exactly (no tracker).
     Measured (3 s squat, seed 0): 215 mm without the refit, 180 mm with it (237 and 153
     before the prior on the pelvis's acceleration along the line of sight, which on this
-    projected squat costs the refit 27 mm while on the rendered squats it gains 3-100)."""
+    projected squat costs the refit 27 mm while it took seven of the eight rendered squats
+    0.4-99 mm closer; pitch20-squat went 83 -> 86)."""
     from tbha_core.metrics import mpjpe_mm
     from tbha_core.reconstruction import ReconstructOptions, reconstruct
     from tbha_core.render.body import BodyShape, blocks, primitives
