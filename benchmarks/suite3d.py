@@ -57,7 +57,17 @@ def track_cache() -> Path:
 
 
 #: The tracker's modules: a change to any of them tracks the clips again.
-_TRACKER = ("tracking", "tracker", "labelling", "anatomy", "blocks", "colour", "swaps", "video")
+_TRACKER = (
+    "tracking",
+    "tracker",
+    "tether",
+    "labelling",
+    "anatomy",
+    "blocks",
+    "colour",
+    "swaps",
+    "video",
+)
 
 
 def _tracker_key() -> str:

@@ -40,6 +40,7 @@ from tbha_core.skeleton import (
     rest_pose,
 )
 from tbha_core.suit import SuitLike
+from tbha_core.tether import BoneTether, left_behind
 
 if TYPE_CHECKING:
     from tbha_core.tracking import TrackerOptions
@@ -90,6 +91,11 @@ _PARENT_OF_CHILD = np.array([p for p, _ in BONES])
 #: The prediction error a joint starts with (pixels), the weight of each new frame's in the
 #: running mean, and how many of them a small window reaches beyond its block's last extent.
 _MISS0, _MISS_RATE, _MISS_REACH = 2.0, 0.3, 1.2
+#: A block dropped for a bone it stretched (:mod:`tbha_core.tether`) is a thing in the room
+#: while it stays where it was, for this many frames.
+_DROPPED_FRAMES = 30
+#: A block that moved less than this (pixels) on each of this many frames running stands still.
+_STILL_PX, _STILL_FRAMES = 0.5, 3
 
 
 def joints_by_colour(suit: SuitLike) -> dict[str, tuple[str, ...]]:
@@ -132,6 +138,8 @@ class Tracker:
         # How far each block's last region reached left, up, right and down of its centre.
         self.extent = np.full((N_JOINTS, 4), np.nan)
         self.lost = np.where(np.all(np.isfinite(self.pos), axis=1), 0, 1000).astype(int)
+        #: how many frames running each block has moved less than _STILL_PX
+        self.still = np.zeros(N_JOINTS, dtype=int)
         #: whether each joint's block size was measured on its own block, seen about whole
         self.measured = np.all(np.isfinite(self.pos), axis=1)
         self.n_steps = 0
@@ -156,6 +164,13 @@ class Tracker:
             colour: [(b.centre[0], b.centre[1], 0.3 * b.size, max(b.area, 1.0)) for b in blocks]
             for colour, blocks in self.static.items()
         }
+        # the step until which each of them counts: the start frame's for ever, the blocks
+        # dropped for a bone they stretched for a while
+        self._static_until = {colour: [math.inf] * len(b) for colour, b in self.static.items()}
+        self.colour_of = {j: c for c, idx in self.colour_idx.items() for j in idx}
+        self.tether = BoneTether(self.pos, self.block)
+        self._recent: list[np.ndarray] = []  # the last _STILL_FRAMES frames' blocks
+        self._taken: dict[int, Block] = {}  # this frame's accepted blocks
 
     @staticmethod
     def _bone_px(xy: np.ndarray, old: np.ndarray) -> np.ndarray:
@@ -187,6 +202,8 @@ class Tracker:
         conf = np.zeros(N_JOINTS)
         pred = self.pos + self.vel
         self.n_steps += 1
+        self._taken = {}
+        self._forget_dropped()
         # Each colour's joints looked for this frame (a long-lost one rests on most frames).
         resting = (
             _RESTS
@@ -237,8 +254,44 @@ class Tracker:
             for colour, j, blk in picked:
                 if not _fringe(blk, [b for k, b in settled if k != colour]):
                     self._accept(j, blk, xy, conf)
+        self._drop_overreach(xy, conf)
         self._update(xy, pred)
         return xy, conf
+
+    def _drop_overreach(self, xy: np.ndarray, conf: np.ndarray) -> None:
+        """Leave out the joints whose blocks stretch a bone (:mod:`tbha_core.tether`); the
+        dropped block's place is a thing in the room for a while, so the joint looks on."""
+        found = np.isfinite(xy).all(axis=1)
+        with np.errstate(invalid="ignore"):
+            moved = np.hypot(*(xy - self.pos).T)
+        still = found & (self.lost == 0) & (moved < _STILL_PX) & (self.still >= _STILL_FRAMES)
+        if len(self._recent) == _STILL_FRAMES:
+            still = left_behind(xy, self._recent[0], still, self.block)
+        else:
+            still[:] = False
+        for j in self.tether.overreach(xy, found & (self.lost > 0), still):
+            blk = self._taken.get(j)
+            if blk is not None:
+                colour = self.colour_of[j]
+                self.static[colour].append(blk)
+                self._static_keys[colour].append(
+                    (blk.centre[0], blk.centre[1], 0.3 * blk.size, max(blk.area, 1.0))
+                )
+                self._static_until[colour].append(self.n_steps + _DROPPED_FRAMES)
+            xy[j] = np.nan
+            conf[j] = 0.0
+            self.last_area[j] = np.nan
+        self.tether.learn(xy)
+        self._recent = [*self._recent[1 - _STILL_FRAMES :], xy.copy()]
+
+    def _forget_dropped(self) -> None:
+        """Stop treating dropped blocks' places as things once their time is up."""
+        for colour, until in self._static_until.items():
+            if any(u < self.n_steps for u in until):
+                keep = [i for i, u in enumerate(until) if u >= self.n_steps]
+                self.static[colour] = [self.static[colour][i] for i in keep]
+                self._static_keys[colour] = [self._static_keys[colour][i] for i in keep]
+                self._static_until[colour] = [until[i] for i in keep]
 
     def _search(
         self,
@@ -645,6 +698,7 @@ class Tracker:
     def _accept(self, j: int, blk: Block, xy: np.ndarray, conf: np.ndarray) -> None:
         """Joint ``j`` is at block ``blk`` this frame."""
         xy[j] = blk.centre
+        self._taken[j] = blk
         self.last_area[j] = blk.area
         area_ratio = blk.area / max(self.size[j] ** 2, 1.0)
         conf[j] = min(1.0, max(0.05, 1.25 * min(area_ratio, 1.0 / max(area_ratio, 1e-6))))
@@ -677,6 +731,8 @@ class Tracker:
         steady = found & (self.lost == 0) & np.isfinite(self.pos).all(axis=1)
         v = xy - self.pos
         miss = np.hypot(*(xy - pred).T)
+        calm = steady & (np.hypot(v[:, 0], v[:, 1]) < _STILL_PX)
+        self.still = np.where(calm, self.still + 1, 0)
         self.miss[steady] += _MISS_RATE * (miss[steady] - self.miss[steady])
         self.vel[steady] = 0.6 * v[steady] + 0.4 * self.vel[steady]
         self.vel[found & ~steady] = 0.0

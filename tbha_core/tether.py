@@ -1,0 +1,162 @@
+"""Bones do not stretch (ours): a tracked block too far from its neighbours is something else.
+
+The tracker follows each block near its prediction. A block of a suit colour in the room (a
+small square on a poster, a cushion's corner) that a fast hand passes over can hold the
+hand's track while the hand moves on: the candidate sits where the hand was predicted, it is
+block-sized and alone, and nothing looks again. Nothing in a block's own image says it is the
+wrong one, but its distance from the blocks it is sewn next to does. A forearm's two blocks
+stay within about its length of each other in every view.
+
+:class:`BoneTether` learns each bone's longest recent image length, from the blocks tracked at
+both its ends, and says which joints to drop where a bone reaches well beyond it. Each bone
+may reach ``reach`` times the longer of that length and ``floor`` of the prior's full length
+(so that a bone seen end-on for a while may still swing across the view), plus ``blocks``
+block sides (the blocks sit off the joints, toward the camera or not). The prior's lengths
+come from the skeleton's proportions scaled by the torso's longest recent length (hip block
+to neck block).
+
+Measured on the true block positions of the 86 rendered cases (all of them, the 38 and the 48
+probes): no bone reaches more than 0.77 of the limit at the defaults. Where a bone is too long,
+a block just re-found (lost before this frame) is dropped first; then one that has stood
+still for a few frames: the bone's other end moved away from it, which a thing in the room
+does and a joint's block cannot. Then the joint that breaks the most bones, and between
+equals a child before its parent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tbha_core.skeleton import BONES, INDEX, N_JOINTS, PARENT, prior_bone_lengths, rest_pose
+
+_PARENT_OF = np.array([p for p, _ in BONES])
+_CHILD_OF = np.array([c for _, c in BONES])
+_HIP, _NECK = INDEX["hip"], INDEX["neck"]
+_TORSO = (_HIP, INDEX["chest"], _NECK)
+_REST = rest_pose(1.0)
+#: Each bone's prior length as a share of the torso's (hip to neck), indexed by the child.
+_RATIO = prior_bone_lengths(1.0) / float(np.linalg.norm(_REST[_NECK] - _REST[_HIP]))
+
+
+def _depths() -> np.ndarray:
+    out = np.zeros(N_JOINTS, dtype=int)
+    for j in range(N_JOINTS):
+        a = j
+        while PARENT[a] >= 0:
+            out[j] += 1
+            a = PARENT[a]
+    return out
+
+
+_DEPTH = _depths()
+
+
+@dataclass(frozen=True, slots=True)
+class TetherSettings:
+    """reach, floor, blocks: the limit of a bone's image length (see the module's note);
+    decay: how much of its longest length a bone keeps per frame it is not seen that long;
+    grow: how much longer (a share) its longest length may become in one frame."""
+
+    reach: float = 1.4
+    floor: float = 0.75
+    blocks: float = 1.5
+    decay: float = 0.997
+    grow: float = 0.05
+
+
+class BoneTether:
+    """Each bone's recent image length, learned from the tracked blocks (internal state of
+    one tracking run)."""
+
+    def __init__(
+        self, xy: np.ndarray, block_px: float, settings: TetherSettings = TetherSettings()
+    ):
+        self.settings = settings
+        self.block_px = float(block_px)
+        self.longest = np.full(N_JOINTS, np.nan)  # indexed by each bone's child joint
+        self.torso = np.nan
+        # the start frame's lengths are taken as they are (its labels are the user's)
+        xy = np.asarray(xy, dtype=float)
+        self._torso_from(xy)
+        self.longest[_CHILD_OF] = np.hypot(*(xy[_CHILD_OF] - xy[_PARENT_OF]).T)
+
+    def _lengths(self) -> np.ndarray:
+        """(16,) each bone's length to measure against (by its child joint): the longest
+        recent one, and at least ``floor`` of the prior's; the prior's for a bone not seen."""
+        torso = self.torso if np.isfinite(self.torso) else 12.0 * self.block_px
+        prior = _RATIO * torso
+        # a bone never seen with both its blocks has the prior's whole length
+        return np.where(
+            np.isfinite(self.longest), np.fmax(self.longest, self.settings.floor * prior), prior
+        )
+
+    def limits(self) -> np.ndarray:
+        """(16,) the longest image length each bone (by its child joint) may have, pixels;
+        NaN for the root."""
+        s = self.settings
+        out = s.reach * self._lengths() + s.blocks * self.block_px
+        out[np.asarray(PARENT) < 0] = np.nan
+        return out
+
+    def overreach(self, xy: np.ndarray, reacquired: np.ndarray, still: np.ndarray) -> list[int]:
+        """The joints to drop from this frame's ``xy`` (16, 2), NaN where not found, so that no
+        bone with both ends left reaches beyond its limit. ``reacquired`` (16,) bool: found
+        this frame after being lost; ``still`` (16,) bool: the block has not moved for a few
+        frames."""
+        lengths = np.hypot(*(xy[_CHILD_OF] - xy[_PARENT_OF]).T)
+        over = lengths > self.limits()[_CHILD_OF]  # NaN lengths compare False
+        bad = [(int(p), int(c)) for p, c, o in zip(_PARENT_OF, _CHILD_OF, over, strict=True) if o]
+        dropped: list[int] = []
+        while bad:
+            count = np.zeros(N_JOINTS, dtype=int)
+            for p, c in bad:
+                count[p] += 1
+                count[c] += 1
+            worst = max(
+                {j for bone in bad for j in bone},
+                key=lambda j: (bool(still[j]), bool(reacquired[j]), count[j], _DEPTH[j]),
+            )
+            dropped.append(worst)
+            bad = [bone for bone in bad if worst not in bone]
+        return dropped
+
+    def learn(self, xy: np.ndarray) -> None:
+        """Take in a frame's tracked blocks (after :meth:`overreach`'s joints were dropped).
+        A bone's longest length grows by ``grow`` a frame at most: a block held by a thing
+        in the room stretches its bone by as much as the body moves each frame, and would
+        otherwise take its limit along."""
+        s = self.settings
+        lengths = np.hypot(*(xy[_CHILD_OF] - xy[_PARENT_OF]).T)
+        old = self.longest[_CHILD_OF]
+        capped = np.fmin(lengths, (1.0 + s.grow) * self._lengths()[_CHILD_OF])
+        new = np.where(np.isfinite(lengths), np.fmax(capped, s.decay * old), s.decay * old)
+        self.longest[_CHILD_OF] = new
+        self._torso_from(xy)
+
+    def _torso_from(self, xy: np.ndarray) -> None:
+        """The torso's longest recent length (hip block to neck block), grown the same way."""
+        s = self.settings
+        torso = float(np.hypot(*(xy[_NECK] - xy[_HIP])))
+        old = self.torso
+        if not np.isfinite(old):
+            self.torso = torso
+        elif np.isfinite(torso):
+            self.torso = max(min(torso, (1.0 + s.grow) * old), s.decay * old)
+        else:
+            self.torso = s.decay * old
+
+
+def left_behind(xy: np.ndarray, past: np.ndarray, still: np.ndarray, block_px: float) -> np.ndarray:
+    """(16,) bool: the ``still`` blocks that the body has moved away from: a bone's other end,
+    or the torso (a hip, chest or neck block), moved by more than a block's side since
+    ``past`` (16, 2), some frames back. A boxer's guard stands still with the body; a square
+    on a poster stays behind when the hand moves on."""
+    shift = np.hypot(*(np.asarray(xy) - np.asarray(past)).T)
+    moved = shift > block_px  # NaN (not found then or now) compares False
+    away = np.zeros(N_JOINTS, dtype=bool)
+    away[_PARENT_OF] |= moved[_CHILD_OF]
+    away[_CHILD_OF] |= moved[_PARENT_OF]
+    away |= bool(moved[list(_TORSO)].any())
+    return np.asarray(still, dtype=bool) & away
