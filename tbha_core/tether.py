@@ -13,14 +13,18 @@ may reach ``reach`` times the longer of that length and ``floor`` of the prior's
 (so that a bone seen end-on for a while may still swing across the view), plus ``blocks``
 block sides (the blocks sit off the joints, toward the camera or not). The prior's lengths
 come from the skeleton's proportions scaled by the torso's longest recent length (hip block
-to neck block).
+to neck block); a bone never seen with both its blocks has the prior's whole length. The
+learned lengths grow by ``grow`` a frame at most, so that a block held by a thing in the room
+does not take its bone's limit along as the body moves away from it.
 
-Measured on the true block positions of the 86 rendered cases (all of them, the 38 and the 48
-probes): no bone reaches more than 0.77 of the limit at the defaults. Where a bone is too long,
-a block just re-found (lost before this frame) is dropped first; then one that has stood
-still for a few frames: the bone's other end moved away from it, which a thing in the room
-does and a joint's block cannot. Then the joint that breaks the most bones, and between
-equals a child before its parent.
+Measured by this class on the true block positions of the 86 rendered cases (the 38 and the
+48 probes, blocks over half hidden left out): no bone reaches more than 0.92 of its limit at
+the defaults (a foot of the CMU walk toward the camera, near its end).
+
+Where a bone is too long, a block just re-found (lost before this frame) is dropped first;
+then one that has stood still while the body moved away from it (:func:`left_behind`), which
+a thing in the room does and a joint's block cannot; then the joint that breaks the most
+bones, and between equals a child before its parent.
 """
 
 from __future__ import annotations
