@@ -21,14 +21,15 @@ Measured by this class on the true block positions of the 86 rendered cases (the
 48 probes, blocks over half hidden left out): no bone reaches more than 0.92 of its limit at
 the defaults (a foot of the CMU walk toward the camera, near its end).
 
-Where a bone is too long, a block just re-found (lost before this frame) is dropped first;
-then one that has stood still while the body moved away from it (:func:`left_behind`), which
-a thing in the room does and a joint's block cannot; then the joint that breaks the most
-bones, and between equals a child before its parent.
+Where a bone is too long, a block that stood still while the body moved away from it
+(:func:`left_behind`) is dropped first: a thing in the room does that, and a joint's block
+cannot. Then a block just re-found (lost before this frame); then the joint that breaks the
+most bones, and between equals a child before its parent.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,8 +41,10 @@ _CHILD_OF = np.array([c for _, c in BONES])
 _HIP, _NECK = INDEX["hip"], INDEX["neck"]
 _TORSO = (_HIP, INDEX["chest"], _NECK)
 _REST = rest_pose(1.0)
-#: Each bone's prior length as a share of the torso's (hip to neck), indexed by the child.
-_RATIO = prior_bone_lengths(1.0) / float(np.linalg.norm(_REST[_NECK] - _REST[_HIP]))
+#: Each bone's prior length as a share of the torso's (hip to neck), in the order of BONES.
+_BONE_RATIO = (prior_bone_lengths(1.0) / float(np.linalg.norm(_REST[_NECK] - _REST[_HIP])))[
+    _CHILD_OF
+]
 
 
 def _depths() -> np.ndarray:
@@ -79,39 +82,48 @@ class BoneTether:
     ):
         self.settings = settings
         self.block_px = float(block_px)
-        self.longest = np.full(N_JOINTS, np.nan)  # indexed by each bone's child joint
-        self.torso = np.nan
-        # the start frame's lengths are taken as they are (its labels are the user's)
+        self.torso = math.nan
+        # each bone's longest recent length, in the order of skeleton.BONES; the start
+        # frame's lengths are taken as they are (its labels are the user's)
         xy = np.asarray(xy, dtype=float)
         self._torso_from(xy)
-        self.longest[_CHILD_OF] = np.hypot(*(xy[_CHILD_OF] - xy[_PARENT_OF]).T)
+        self._longest = np.hypot(*(xy[_CHILD_OF] - xy[_PARENT_OF]).T)
+        self._refresh()
 
-    def _lengths(self) -> np.ndarray:
-        """(16,) each bone's length to measure against (by its child joint): the longest
-        recent one, and at least ``floor`` of the prior's; the prior's for a bone not seen."""
-        torso = self.torso if np.isfinite(self.torso) else 12.0 * self.block_px
-        prior = _RATIO * torso
-        # a bone never seen with both its blocks has the prior's whole length
-        return np.where(
-            np.isfinite(self.longest), np.fmax(self.longest, self.settings.floor * prior), prior
-        )
+    def _refresh(self) -> None:
+        """Each bone's length to measure against, and its limit: the longest recent length,
+        and at least ``floor`` of the prior's; the prior's for a bone not seen."""
+        s = self.settings
+        torso = self.torso if math.isfinite(self.torso) else 12.0 * self.block_px
+        prior = _BONE_RATIO * torso
+        longest = self._longest
+        self._base = np.where(np.isnan(longest), prior, np.fmax(longest, s.floor * prior))
+        self._limit = s.reach * self._base + s.blocks * self.block_px
 
     def limits(self) -> np.ndarray:
         """(16,) the longest image length each bone (by its child joint) may have, pixels;
         NaN for the root."""
-        s = self.settings
-        out = s.reach * self._lengths() + s.blocks * self.block_px
-        out[np.asarray(PARENT) < 0] = np.nan
+        out = np.full(N_JOINTS, np.nan)
+        out[_CHILD_OF] = self._limit
         return out
+
+    def stretched(self, xy: np.ndarray) -> np.ndarray:
+        """(15,) bool, in the order of ``skeleton.BONES``: the bones of this frame's ``xy``
+        (16, 2), NaN where not found, that reach beyond their limits."""
+        lengths = np.hypot(*(xy[_CHILD_OF] - xy[_PARENT_OF]).T)
+        return lengths > self._limit  # NaN lengths compare False
 
     def overreach(self, xy: np.ndarray, reacquired: np.ndarray, still: np.ndarray) -> list[int]:
         """The joints to drop from this frame's ``xy`` (16, 2), NaN where not found, so that no
         bone with both ends left reaches beyond its limit. ``reacquired`` (16,) bool: found
-        this frame after being lost; ``still`` (16,) bool: the block has not moved for a few
-        frames."""
-        lengths = np.hypot(*(xy[_CHILD_OF] - xy[_PARENT_OF]).T)
-        over = lengths > self.limits()[_CHILD_OF]  # NaN lengths compare False
-        bad = [(int(p), int(c)) for p, c, o in zip(_PARENT_OF, _CHILD_OF, over, strict=True) if o]
+        this frame after being lost; ``still`` (16,) bool: the block stood still while the
+        body moved away from it (:func:`left_behind`)."""
+        return self.resolve(self.stretched(xy), reacquired, still)
+
+    @staticmethod
+    def resolve(over: np.ndarray, reacquired: np.ndarray, still: np.ndarray) -> list[int]:
+        """The joints to drop for the :meth:`stretched` bones ``over`` (see :meth:`overreach`)."""
+        bad = [(int(_PARENT_OF[b]), int(_CHILD_OF[b])) for b in np.flatnonzero(over)]
         dropped: list[int] = []
         while bad:
             count = np.zeros(N_JOINTS, dtype=int)
@@ -133,20 +145,20 @@ class BoneTether:
         otherwise take its limit along."""
         s = self.settings
         lengths = np.hypot(*(xy[_CHILD_OF] - xy[_PARENT_OF]).T)
-        old = self.longest[_CHILD_OF]
-        capped = np.fmin(lengths, (1.0 + s.grow) * self._lengths()[_CHILD_OF])
-        new = np.where(np.isfinite(lengths), np.fmax(capped, s.decay * old), s.decay * old)
-        self.longest[_CHILD_OF] = new
+        # np.minimum keeps a NaN length, np.fmax then keeps the decayed old one there
+        grown = np.minimum(lengths, (1.0 + s.grow) * self._base)
+        self._longest = np.fmax(grown, s.decay * self._longest)
         self._torso_from(xy)
+        self._refresh()
 
     def _torso_from(self, xy: np.ndarray) -> None:
         """The torso's longest recent length (hip block to neck block), grown the same way."""
         s = self.settings
-        torso = float(np.hypot(*(xy[_NECK] - xy[_HIP])))
+        torso = math.hypot(xy[_NECK, 0] - xy[_HIP, 0], xy[_NECK, 1] - xy[_HIP, 1])
         old = self.torso
-        if not np.isfinite(old):
+        if not math.isfinite(old):
             self.torso = torso
-        elif np.isfinite(torso):
+        elif math.isfinite(torso):
             self.torso = max(min(torso, (1.0 + s.grow) * old), s.decay * old)
         else:
             self.torso = s.decay * old

@@ -167,9 +167,11 @@ class Tracker:
         # the step until which each of them counts: the start frame's for ever, the blocks
         # dropped for a bone they stretched for a while
         self._static_until = {colour: [math.inf] * len(b) for colour, b in self.static.items()}
+        self._next_expiry = math.inf  # the first step at whose end one of them runs out
         self.colour_of = {j: c for c, idx in self.colour_idx.items() for j in idx}
         self.tether = BoneTether(self.pos, self.block)
-        self._recent: list[np.ndarray] = []  # the last _STILL_FRAMES frames' blocks
+        # the last _STILL_FRAMES frames' blocks, frame n at n % _STILL_FRAMES (NaN: none yet)
+        self._recent = np.full((_STILL_FRAMES, N_JOINTS, 2), np.nan)
         self._taken: dict[int, Block] = {}  # this frame's accepted blocks
 
     @staticmethod
@@ -261,37 +263,42 @@ class Tracker:
     def _drop_overreach(self, xy: np.ndarray, conf: np.ndarray) -> None:
         """Leave out the joints whose blocks stretch a bone (:mod:`tbha_core.tether`); the
         dropped block's place is a thing in the room for a while, so the joint looks on."""
-        found = np.isfinite(xy).all(axis=1)
-        with np.errstate(invalid="ignore"):
-            moved = np.hypot(*(xy - self.pos).T)
-        still = found & (self.lost == 0) & (moved < _STILL_PX) & (self.still >= _STILL_FRAMES)
-        if len(self._recent) == _STILL_FRAMES:
-            still = left_behind(xy, self._recent[0], still, self.block)
-        else:
-            still[:] = False
-        for j in self.tether.overreach(xy, found & (self.lost > 0), still):
-            blk = self._taken.get(j)
-            if blk is not None:
-                colour = self.colour_of[j]
-                self.static[colour].append(blk)
-                self._static_keys[colour].append(
-                    (blk.centre[0], blk.centre[1], 0.3 * blk.size, max(blk.area, 1.0))
-                )
-                self._static_until[colour].append(self.n_steps + _DROPPED_FRAMES)
-            xy[j] = np.nan
-            conf[j] = 0.0
-            self.last_area[j] = np.nan
+        past = self._recent[self.n_steps % _STILL_FRAMES]  # _STILL_FRAMES frames back
+        over = self.tether.stretched(xy)
+        if over.any():
+            found = np.isfinite(xy).all(axis=1)
+            with np.errstate(invalid="ignore"):
+                moved = np.hypot(*(xy - self.pos).T)
+            still = found & (self.lost == 0) & (moved < _STILL_PX)
+            still = left_behind(xy, past, still & (self.still >= _STILL_FRAMES), self.block)
+            for j in self.tether.resolve(over, found & (self.lost > 0), still):
+                blk = self._taken.get(j)
+                if blk is not None:
+                    colour = self.colour_of[j]
+                    self.static[colour].append(blk)
+                    self._static_keys[colour].append(
+                        (blk.centre[0], blk.centre[1], 0.3 * blk.size, max(blk.area, 1.0))
+                    )
+                    self._static_until[colour].append(self.n_steps + _DROPPED_FRAMES)
+                    self._next_expiry = min(self._next_expiry, self.n_steps + _DROPPED_FRAMES)
+                xy[j] = np.nan
+                conf[j] = 0.0
+                self.last_area[j] = np.nan
         self.tether.learn(xy)
-        self._recent = [*self._recent[1 - _STILL_FRAMES :], xy.copy()]
+        past[...] = xy
 
     def _forget_dropped(self) -> None:
         """Stop treating dropped blocks' places as things once their time is up."""
+        if self.n_steps <= self._next_expiry:
+            return
         for colour, until in self._static_until.items():
-            if any(u < self.n_steps for u in until):
-                keep = [i for i, u in enumerate(until) if u >= self.n_steps]
+            keep = [i for i, u in enumerate(until) if u >= self.n_steps]
+            if len(keep) < len(until):
                 self.static[colour] = [self.static[colour][i] for i in keep]
                 self._static_keys[colour] = [self._static_keys[colour][i] for i in keep]
                 self._static_until[colour] = [until[i] for i in keep]
+        ends = [u for until in self._static_until.values() for u in until if u < math.inf]
+        self._next_expiry = min(ends, default=math.inf)
 
     def _search(
         self,
