@@ -138,13 +138,17 @@ class BoneTether:
             bad = [bone for bone in bad if worst not in bone]
         return dropped
 
-    def learn(self, xy: np.ndarray) -> None:
-        """Take in a frame's tracked blocks (after :meth:`overreach`'s joints were dropped).
-        A bone's longest length grows by ``grow`` a frame at most: a block held by a thing
-        in the room stretches its bone by as much as the body moves each frame, and would
-        otherwise take its limit along."""
+    def learn(self, xy: np.ndarray, sure: np.ndarray | None = None) -> None:
+        """Take in a frame's tracked blocks (after :meth:`overreach`'s joints were dropped);
+        ``sure`` (16,) bool, if given: the blocks found whole and alone, the only ones a
+        bone's length is learned from. A bone's longest length grows by ``grow`` a frame at
+        most: a block held by a thing in the room stretches its bone by as much as the body
+        moves each frame, and would otherwise take its limit along; cut out of a poster of
+        its colour, it is not sure."""
         s = self.settings
         lengths = np.hypot(*(xy[_CHILD_OF] - xy[_PARENT_OF]).T)
+        if sure is not None:
+            lengths[~(sure[_CHILD_OF] & sure[_PARENT_OF])] = np.nan
         # np.minimum keeps a NaN length, np.fmax then keeps the decayed old one there
         grown = np.minimum(lengths, (1.0 + s.grow) * self._base)
         self._longest = np.fmax(grown, s.decay * self._longest)

@@ -284,7 +284,9 @@ class Tracker:
                 xy[j] = np.nan
                 conf[j] = 0.0
                 self.last_area[j] = np.nan
-        self.tether.learn(xy)
+        # a block cut out of a larger region of its colour does not teach a bone's length
+        whole = np.array([not (b := self._taken.get(j)) or not b.merged for j in range(N_JOINTS)])
+        self.tether.learn(xy, whole)
         past[...] = xy
 
     def _forget_dropped(self) -> None:
