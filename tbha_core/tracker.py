@@ -6,7 +6,9 @@ region, as far beyond it as the block has lately been mispredicted, then, for a 
 block is not found whole there, in the full window where the candidates that no joint took
 in the first stage are given out by an assignment; a lost block is searched within reach of
 its tracked ancestor, shrunk first when that window is large (a limb's block lost for long,
-on every second frame only). :mod:`tbha_core.tracking` runs it over a clip.
+on every second frame only). Last, a block that would stretch a bone far beyond its recent
+length is dropped, and its place is a thing in the room for a while (:mod:`tbha_core.tether`).
+:mod:`tbha_core.tracking` runs it over a clip.
 """
 
 from __future__ import annotations
