@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -272,6 +273,34 @@ def _calibration_row(tracks: Tracks2D, frame: int | None, need: int = 5) -> tupl
     )
 
 
+def _about_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _turn_deg(A: np.ndarray, B: np.ndarray) -> float:
+    return math.degrees(math.acos(min(1.0, max(-1.0, (np.trace(A @ B.T) - 1.0) / 2.0))))
+
+
+def _refined_in_front(
+    obj: np.ndarray,
+    img: np.ndarray,
+    K: np.ndarray,
+    rvecs: Sequence[np.ndarray],
+    tvecs: Sequence[np.ndarray],
+) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """The poses refined by Levenberg-Marquardt that keep every point in front of the camera,
+    with their rms reprojection error (px)."""
+    out = []
+    for rvec, tvec in zip(rvecs, tvecs, strict=True):
+        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, None, rvec.copy(), tvec.copy())
+        R, t = cv2.Rodrigues(rvec)[0], tvec.reshape(3)
+        if np.all((obj @ R.T + t)[:, 2] > 0):
+            proj = cv2.projectPoints(obj, rvec, tvec, K, None)[0].reshape(-1, 2)
+            out.append((R, t, float(np.sqrt(np.mean(np.sum((proj - img) ** 2, axis=1))))))
+    return out
+
+
 def planar_pose(
     world: np.ndarray, uv: np.ndarray, f: float, cx: float, cy: float
 ) -> list[tuple[np.ndarray, np.ndarray, float]]:
@@ -279,6 +308,9 @@ def planar_pose(
 
     cv2.solvePnPGeneric with SOLVEPNP_IPPE (the two solutions of a plane), each refined with
     cv2.solvePnPRefineLM; best first. Solutions with a point behind the camera are dropped.
+    Four points of which three lie on a line have no homography for IPPE; they are posed by
+    SOLVEPNP_SQPNP and that pose turned about the model's y axis (the spine's line), refined
+    the same way.
     """
     K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
     obj = np.ascontiguousarray(world, dtype=np.float64)
@@ -290,13 +322,24 @@ def planar_pose(
             f"planar pose of the torso failed ({exc.msg.strip()}); "
             "check the torso blocks of the calibration frame"
         ) from None
-    out = []
-    for rvec, tvec in zip(rvecs[:n], tvecs[:n], strict=True):
-        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, None, rvec.copy(), tvec.copy())
-        R, t = cv2.Rodrigues(rvec)[0], tvec.reshape(3)
-        if np.all((obj @ R.T + t)[:, 2] > 0):
-            proj = cv2.projectPoints(obj, rvec, tvec, K, None)[0].reshape(-1, 2)
-            out.append((R, t, float(np.sqrt(np.mean(np.sum((proj - img) ** 2, axis=1))))))
+    out = _refined_in_front(obj, img, K, rvecs[:n], tvecs[:n])
+    if not out and len(obj) == 4:
+        # Four points, three of them on the spine's line (a far shoulder hidden all clip
+        # long, the actor turned 20° away): no homography, so IPPE finds nothing. The
+        # general solver poses them, and the plane turned about the spine from there in
+        # eighths of a turn finds the other pose that fits (the shoulder's depth mirrored).
+        try:
+            n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, K, None, flags=cv2.SOLVEPNP_SQPNP)
+        except cv2.error:
+            n = 0
+        if n:
+            R0 = cv2.Rodrigues(rvecs[0])[0]
+            turns = [R0 @ _about_y(k * math.pi / 4) for k in range(8)]
+            starts = [cv2.Rodrigues(R)[0] for R in turns]
+            found = _refined_in_front(obj, img, K, starts, [tvecs[0]] * len(starts))
+            for R, t, rms in sorted(found, key=lambda s: s[2]):
+                if all(_turn_deg(R, R2) > 5.0 for R2, _, _ in out):
+                    out.append((R, t, rms))
     if not out:
         raise CalibrationError(
             "no planar pose puts the torso in front of the camera; "

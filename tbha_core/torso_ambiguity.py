@@ -29,7 +29,8 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from tbha_core.errors import ReconstructionError
+from tbha_core.calibration import planar_pose
+from tbha_core.errors import CalibrationError, ReconstructionError
 
 #: Indices into the torso's seven points (order of ``torso.TORSO_JOINTS``).
 _FRONT = (0, 1, 2)  # hip, chest, neck: on the trunk's front
@@ -95,7 +96,8 @@ def candidates(
 
     uv (F, 7, 2) px of the torso blocks, use (F, 7) bool, obj (7, 3) the blocks in the model
     frame. Each frame with four or more blocks gets IPPE's two poses of the blocks' plane
-    pattern, each refined by Levenberg-Marquardt on the full 3D blocks. Returns
+    pattern, each refined by Levenberg-Marquardt on the full 3D blocks; four of which three
+    are the spine's, which IPPE cannot pose, get :func:`tbha_core.calibration.planar_pose`'s. Returns
     ``(R (F, 2, 3, 3), t (F, 2, 3), valid (F, 2), residual (F, 2, 7) px, NaN if unused)``.
     """
     n, k = uv.shape[:2]
@@ -115,7 +117,16 @@ def candidates(
                 np.ascontiguousarray(flat[sel]), img, K, None, flags=cv2.SOLVEPNP_IPPE
             )
         except cv2.error:
-            continue
+            m = 0
+        if m == 0 and sel.sum() == 4:
+            # the spine's three blocks and one shoulder: no homography (see planar_pose)
+            try:
+                poses = planar_pose(flat[sel], img, K[0, 0], K[0, 2], K[1, 2])
+            except CalibrationError:
+                continue
+            rv = [cv2.Rodrigues(R)[0] for R, _, _ in poses]
+            tv = [t.reshape(3, 1) for _, t, _ in poses]
+            m = len(poses)
         for s in range(min(m, 2)):
             r, tt = cv2.solvePnPRefineLM(
                 np.ascontiguousarray(obj[sel]), img, K, None, rv[s].copy(), tv[s].copy()

@@ -364,6 +364,31 @@ def test_four_torso_blocks_give_the_pose_without_tsai() -> None:
         calibrate(hidden, method="tsai")
 
 
+@pytest.mark.parametrize("far", ["l_shoulder", "r_shoulder"])
+def test_a_far_shoulder_hidden_all_clip_long_still_gives_the_pose(far: str) -> None:
+    # Turned 20° away, the far shoulder's block never shows: the four left are the spine's
+    # three, on one line, and a shoulder. Tracked to half a pixel, they give IPPE no
+    # homography and no pose; the pose and its mirror about the spine come from SQPnP. One
+    # shoulder 17.5 cm off the spine holds the turn about it to a few degrees (measured on
+    # these 12 views: 0.8-14.3°, median 2.3°).
+    turns = []
+    for seed in range(12):
+        true, uv = synthetic_torso_views(1, seed=seed)[0]
+        uv = uv + np.random.default_rng(seed).normal(0.0, 0.5, uv.shape)
+        tracks = torso_tracks([uv])
+        xy, state = tracks.xy.copy(), tracks.state.copy()
+        xy[:, INDEX[far]], state[:, INDEX[far]] = np.nan, JointState.MISSING
+        hidden = Tracks2D(
+            tracks.frames, xy, np.where(state == 0, 1.0, 0.0), state, tracks.image_size
+        )
+        cal = calibrate(hidden, prior=FocalPrior(true.f, tracks.image_size, "t", "t"))
+        assert cal.rms_px < 1.0 and cal.camera.centre[2] > 0
+        cams = [cal.camera] + ([cal.alternative] if cal.alternative is not None else [])
+        turns.append(min(rotation_angle_deg(c.R, true.R) for c in cams))
+        assert min(np.linalg.norm(c.t - true.t) for c in cams) < 0.1, seed
+    assert max(turns) < 20.0 and np.median(turns) < 5.0, np.round(turns, 1)
+
+
 def test_bad_calls() -> None:
     uv = synthetic_torso_views(1)[0][1]
     with pytest.raises(InputError, match="unknown calibration method"):

@@ -37,6 +37,7 @@ from tbha_core.torso_ambiguity import (
     up_from_pitch,
 )
 from tbha_core.torso_problem import TorsoProblem, level_sight, sight_weight
+from tbha_core.tracks import JointState, Tracks2D
 
 F, CX, CY = 1000.0, 639.5, 359.5
 K = np.array([[F, 0, CX], [0, F, CY], [0, 0, 1.0]])
@@ -149,6 +150,32 @@ def test_fitted_torso_follows_the_true_lean(name: str) -> None:
     # torso followed from frame to frame, before: 8.4° and 10°, 8.1° and 16.5°)
     assert np.median(err) < 5.0 and np.max(err) < 12.0
     assert fit.blocks.shape == fit.points.shape
+
+
+def test_a_torso_whose_far_shoulder_never_shows_is_fitted() -> None:
+    # Turned 20° away the far shoulder's block is hidden all clip long. The spine's three
+    # blocks and the near shoulder give IPPE no pose (three on a line, tracked to 0.7 px);
+    # calibration.planar_pose's fallback gives the candidates there. Before it, no frame had
+    # a pose (ReconstructionError).
+    m = procedural_motion("march", seed=1)
+    cam = frontal_camera_on(m)
+    full = simulate_tracks(m, cam, TrackSimulation(gap_rate=0.0, seed=0))
+    far = INDEX["l_shoulder"]
+    xy, state = full.xy.copy(), full.state.copy()
+    xy[:, far], state[:, far] = np.nan, JointState.MISSING
+    conf = np.where(state == JointState.MISSING, 0.0, full.confidence)
+    tracks = Tracks2D(full.frames, xy, conf, state, full.image_size, full.fps)
+    # the camera from the whole torso (test_calibration covers calibrating without it)
+    cal = calibrate(full, prior=FocalPrior(cam.f, (1280, 720), "true", "true"), method="prior")
+    observed = observed_mask(tracks)
+    assert not observed[:, far].any()
+    xy, _ = fill_gaps(tracks.xy, observed)
+    fit = fit_torso(xy, observed.astype(float), cal.camera, prior_groups(1.75), 30.0)
+    truth = cam.to_camera(m.positions)
+    up_true = truth[:, INDEX["neck"]] - truth[:, INDEX["hip"]]
+    up_true /= np.linalg.norm(up_true, axis=-1, keepdims=True)
+    err = np.degrees(np.arccos(np.clip(np.sum(fit.R[:, :, 1] * up_true, axis=-1), -1, 1)))
+    assert np.median(err) < 5.0 and np.max(err) < 12.0, (np.median(err), np.max(err))
 
 
 def test_torso_settings_reach_the_fit() -> None:
