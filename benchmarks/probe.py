@@ -1,11 +1,12 @@
 """Probe cases for issue 5's suite: combinations neither earlier set has, to find failures.
 
-Made after the suite and the held-out cases, in four rounds of twelve, each case combining two
+Made after the suite and the held-out cases, in five rounds of twelve, each case combining two
 or three of the issue's variations (camera yaw with pitch and clutter, a rolled camera, dim
 light with motion blur on boxing, a near or far camera at 640x480, squats and punches
 side-on, boxing in a cluttered room, a march from 60° to the side). Each round was run on
 the tracker the earlier rounds had fixed; the failures they found and what was done about
-them are in ``benchmarks/RESULTS.md``. ``suite3d.py --set probe`` measures them.
+them are in ``benchmarks/RESULTS.md``. The fifth puts each case in a cluttered room of its
+own (the first four share one room). ``suite3d.py --set probe`` measures them.
 """
 
 from __future__ import annotations
@@ -303,6 +304,75 @@ PROBE.update(
             proc("march", seed=78),
             BASE.replace(width=640, height=480, background="cluttered"),
             ALT_SUIT,
+        ),
+    ]
+)
+
+#: Round five: every case in a cluttered room of its own (the rounds before share the render
+#: seed, so every cluttered clip had the same posters), made after the bone tether
+#: (``tbha_core.tether``) was tuned on that one room; two of them dance (CMU subject 131), a
+#: motion no earlier case has.
+PROBE.update(
+    [
+        _more(
+            "u-boxing-clut-s21",
+            _capture("Boxing_Toes.bvh", 8.0),
+            BASE.replace(background="cluttered", seed=21),
+        ),
+        _more(
+            "u-boxing-clut-y20-s22",
+            _capture("Boxing_Toes.bvh", 12.0),
+            BASE.replace(camera=cam(yaw_deg=20), background="cluttered", seed=22),
+        ),
+        _more(
+            "u-punch-clut-s23",
+            proc("punch", seed=81),
+            BASE.replace(background="cluttered", seed=23),
+        ),
+        _more(
+            "u-kick-clut-y-20-s24",
+            proc("kick", seed=82),
+            BASE.replace(camera=cam(yaw_deg=-20), background="cluttered", seed=24),
+        ),
+        _more(
+            "u-wave-clut-p15-s25",
+            proc("wave", seed=83),
+            BASE.replace(camera=cam(pitch_deg=15, height=2.0), background="cluttered", seed=25),
+        ),
+        _more(
+            "u-hops-clut-s26",
+            _capture("01_01.bvh", 6.0),
+            BASE.replace(camera=cam(distance=5.5), background="cluttered", seed=26),
+        ),
+        _more(
+            "u-turn-clut-s27",
+            proc("turn", seed=84),
+            BASE.replace(background="cluttered", seed=27),
+        ),
+        _more(
+            "u-march-clut-1080-s28",
+            proc("march", seed=85),
+            BASE.replace(width=1920, height=1080, background="cluttered", seed=28),
+        ),
+        _more("u-walk-clut-s29", walk, BASE.replace(background="cluttered", seed=29)),
+        _more(
+            "u-squat-clut-y30-s30",
+            proc("squat", seed=86),
+            BASE.replace(camera=cam(yaw_deg=30), background="cluttered", seed=30),
+        ),
+        _more(
+            "u-dance-clut-s31",
+            _capture("131_01.bvh", 1.0),
+            BASE.replace(background="cluttered", seed=31),
+        ),
+        _more(
+            "u-dance-clut-dim-s32",
+            _capture("131_03.bvh", 2.0),
+            BASE.replace(
+                light=LightSettings(exposure=0.6, flicker_amp=0.1, flicker_hz=2.0),
+                background="cluttered",
+                seed=32,
+            ),
         ),
     ]
 )
