@@ -132,6 +132,17 @@ def test_no_pose_without_four_torso_blocks() -> None:
         choose_path(uv, use, _blocks(), K)
 
 
+def _fit_up_error_deg(tracks, camera, true_camera, positions):  # type: ignore[no-untyped-def]
+    """The torso fitted to ``tracks`` and its up axis's angle from the truth, per frame."""
+    observed = observed_mask(tracks)
+    xy, _ = fill_gaps(tracks.xy, observed)
+    fit = fit_torso(xy, observed.astype(float), camera, prior_groups(1.75), 30.0)
+    truth = true_camera.to_camera(positions)
+    up_true = truth[:, INDEX["neck"]] - truth[:, INDEX["hip"]]
+    up_true /= np.linalg.norm(up_true, axis=-1, keepdims=True)
+    return fit, np.degrees(np.arccos(np.clip(np.sum(fit.R[:, :, 1] * up_true, axis=-1), -1, 1)))
+
+
 @pytest.mark.parametrize("name", ["march", "squat"])
 def test_fitted_torso_follows_the_true_lean(name: str) -> None:
     # projected truth, true focal length: the torso's up axis against the truth, frame by frame
@@ -139,13 +150,7 @@ def test_fitted_torso_follows_the_true_lean(name: str) -> None:
     cam = frontal_camera_on(m)
     tracks = simulate_tracks(m, cam, TrackSimulation(seed=0))
     cal = calibrate(tracks, prior=FocalPrior(cam.f, (1280, 720), "true", "true"), method="prior")
-    observed = observed_mask(tracks)
-    xy, _ = fill_gaps(tracks.xy, observed)
-    fit = fit_torso(xy, observed.astype(float), cal.camera, prior_groups(1.75), 30.0)
-    truth = cam.to_camera(m.positions)
-    up_true = truth[:, INDEX["neck"]] - truth[:, INDEX["hip"]]
-    up_true /= np.linalg.norm(up_true, axis=-1, keepdims=True)
-    err = np.degrees(np.arccos(np.clip(np.sum(fit.R[:, :, 1] * up_true, axis=-1), -1, 1)))
+    fit, err = _fit_up_error_deg(tracks, cal.camera, cam, m.positions)
     # measured: march median 2.8°, max 3.9°; squat (bowing 35°) median 2.1°, max 7.5° (the
     # torso followed from frame to frame, before: 8.4° and 10°, 8.1° and 16.5°)
     assert np.median(err) < 5.0 and np.max(err) < 12.0
@@ -167,14 +172,8 @@ def test_a_torso_whose_far_shoulder_never_shows_is_fitted() -> None:
     tracks = Tracks2D(full.frames, xy, conf, state, full.image_size, full.fps)
     # the camera from the whole torso (test_calibration covers calibrating without it)
     cal = calibrate(full, prior=FocalPrior(cam.f, (1280, 720), "true", "true"), method="prior")
-    observed = observed_mask(tracks)
-    assert not observed[:, far].any()
-    xy, _ = fill_gaps(tracks.xy, observed)
-    fit = fit_torso(xy, observed.astype(float), cal.camera, prior_groups(1.75), 30.0)
-    truth = cam.to_camera(m.positions)
-    up_true = truth[:, INDEX["neck"]] - truth[:, INDEX["hip"]]
-    up_true /= np.linalg.norm(up_true, axis=-1, keepdims=True)
-    err = np.degrees(np.arccos(np.clip(np.sum(fit.R[:, :, 1] * up_true, axis=-1), -1, 1)))
+    assert not observed_mask(tracks)[:, far].any()
+    _, err = _fit_up_error_deg(tracks, cal.camera, cam, m.positions)
     assert np.median(err) < 5.0 and np.max(err) < 12.0, (np.median(err), np.max(err))
 
 
