@@ -304,7 +304,7 @@ def _refined_in_front(
 def planar_pose(
     world: np.ndarray, uv: np.ndarray, f: float, cx: float, cy: float
 ) -> list[tuple[np.ndarray, np.ndarray, float]]:
-    """Both poses (R, t, rms px) of planar points ``(N, 3)`` (Zw = 0) seen at ``uv`` with focal f.
+    """The poses (R, t, rms px) of planar points ``(N, 3)`` (Zw = 0) seen at ``uv`` with focal f.
 
     cv2.solvePnPGeneric with SOLVEPNP_IPPE (the two solutions of a plane), each refined with
     cv2.solvePnPRefineLM; best first. Solutions with a point behind the camera are dropped.

@@ -97,7 +97,8 @@ def candidates(
     uv (F, 7, 2) px of the torso blocks, use (F, 7) bool, obj (7, 3) the blocks in the model
     frame. Each frame with four or more blocks gets IPPE's two poses of the blocks' plane
     pattern, each refined by Levenberg-Marquardt on the full 3D blocks; four of which three
-    are the spine's, which IPPE cannot pose, get :func:`tbha_core.calibration.planar_pose`'s. Returns
+    are the spine's, which IPPE cannot pose, get the best two of
+    :func:`tbha_core.calibration.planar_pose`. Returns
     ``(R (F, 2, 3, 3), t (F, 2, 3), valid (F, 2), residual (F, 2, 7) px, NaN if unused)``.
     """
     n, k = uv.shape[:2]
