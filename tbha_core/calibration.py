@@ -278,10 +278,6 @@ def _about_y(a: float) -> np.ndarray:
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def _turn_deg(A: np.ndarray, B: np.ndarray) -> float:
-    return math.degrees(math.acos(min(1.0, max(-1.0, (np.trace(A @ B.T) - 1.0) / 2.0))))
-
-
 def _refined_in_front(
     obj: np.ndarray,
     img: np.ndarray,
@@ -338,7 +334,7 @@ def planar_pose(
             starts = [cv2.Rodrigues(R)[0] for R in turns]
             found = _refined_in_front(obj, img, K, starts, [tvecs[0]] * len(starts))
             for R, t, rms in sorted(found, key=lambda s: s[2]):
-                if all(_turn_deg(R, R2) > 5.0 for R2, _, _ in out):
+                if all(_angle_deg(R, R2) > 5.0 for R2, _, _ in out):
                     out.append((R, t, rms))
     if not out:
         raise CalibrationError(
@@ -492,7 +488,7 @@ def calibrate(
     camera = cameras[0]
     alternative = cameras[1] if len(cameras) > 1 else None
     if alternative is not None and alternative.rms_px - camera.rms_px < AMBIGUITY_MARGIN_PX:
-        turn = math.degrees(math.acos(min(1.0, (np.trace(camera.R @ alternative.R.T) - 1) / 2)))
+        turn = _angle_deg(camera.R, alternative.R)
         warnings.append(
             f"the torso's pose is ambiguous: a mirror pose {turn:.0f}° away fits within "
             f"{alternative.rms_px - camera.rms_px:.2f} px; the whole skeleton must decide"
