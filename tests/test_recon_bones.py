@@ -75,10 +75,13 @@ def test_the_shin_follows_the_thigh_as_its_bounds_cannot_show_it(monkeypatch) ->
     from tbha_core.robust import RobustSettings
 
     ratio, err = _march(None, ("r_knee", "r_foot"))
-    # measured: thigh 0.979, shin 0.982 of the truth; 31.9 mm
+    # measured: thigh 0.974, shin 0.974 of the truth, 30.3 mm, with OpenCV 4.14; thigh
+    # 0.982, shin 0.968, 30.5 mm with OpenCV 5.1 (whose pose solvers differ a little)
     assert abs(ratio["r_knee"] - 1.0) <= 0.03
-    assert abs(ratio["r_foot"] - 1.0) <= 0.03
+    assert abs(ratio["r_foot"] / ratio["r_knee"] - 1.0) <= 0.02  # the shin follows the thigh
+    assert abs(ratio["r_foot"] - 1.0) <= 0.04
     # without the rule the shin keeps the legs' floor: measured 0.947 of the truth, 39.1 mm
+    # (0.952 and 36.0 mm with OpenCV 5.1, the thigh 0.984: the shin 3.3 % short of it)
     monkeypatch.setattr(
         rec, "RobustSettings", functools.partial(RobustSettings, shin_from_thigh=None)
     )
