@@ -61,6 +61,7 @@ _TRACKER = (
     "tracking",
     "tracker",
     "tether",
+    "room",
     "labelling",
     "anatomy",
     "blocks",

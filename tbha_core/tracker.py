@@ -32,6 +32,7 @@ from tbha_core.colour import (
     models_from_colours,
 )
 from tbha_core.labelling import FirstFrame
+from tbha_core.room import Room
 from tbha_core.skeleton import (
     BONES,
     INDEX,
@@ -51,6 +52,14 @@ _CHILD = np.array([c for _, c in BONES])
 _PRIOR = prior_bone_lengths(1.0)
 _NECK, _HIP = INDEX["neck"], INDEX["hip"]
 _TORSO_BLOCKS = (INDEX["chest"], INDEX["hip"], INDEX["neck"])
+_CHEST = INDEX["chest"]
+#: +1 for the shoulders, -1 for the hip joints: which end of the torso's axis each lies
+#: toward, and the share of the axis that parts them (see Tracker._on_its_side)
+_SPINE_SIDE = np.zeros(N_JOINTS, dtype=int)
+_SPINE_SIDE[[INDEX["r_shoulder"], INDEX["l_shoulder"]]] = 1
+_SPINE_SIDE[[INDEX["r_hip"], INDEX["l_hip"]]] = -1
+_SPINE_SPLIT = 0.6
+_CHILDREN = tuple(tuple(c for p, c in BONES if p == j) for j in range(N_JOINTS))
 _PRIOR_TORSO = float(np.linalg.norm(rest_pose(1.0)[_NECK] - rest_pose(1.0)[_HIP]))
 #: After this many frames lost, a block is looked for within reach of its tracked ancestor.
 _STALE = 5
@@ -96,6 +105,9 @@ _MISS0, _MISS_RATE, _MISS_REACH = 2.0, 0.3, 1.2
 #: A block dropped for a bone it stretched (:mod:`tbha_core.tether`) is a thing in the room
 #: while it stays where it was, for this many frames.
 _DROPPED_FRAMES = 30
+#: how near its prediction (in block sides) a joint lost a moment ago may be re-found on the
+#: room (tbha_core.room)
+_ROOM_NEAR = 2.0
 #: A block that moved less than this (pixels) on each of this many frames running stands still.
 _STILL_PX, _STILL_FRAMES = 0.5, 3
 
@@ -144,6 +156,9 @@ class Tracker:
         self.still = np.zeros(N_JOINTS, dtype=int)
         #: whether each joint's block size was measured on its own block, seen about whole
         self.measured = np.all(np.isfinite(self.pos), axis=1)
+        #: whether each joint has been labelled or found: one never found may be re-found on
+        #: the room (its block may have been the start frame's, unlabelled, in the room's)
+        self.seen = np.all(np.isfinite(self.pos), axis=1)
         self.n_steps = 0
         self.bone_px = self._bone_px(self.pos, np.full(N_JOINTS, np.nan))
         self.min_px = max(4, int(round(6 * (self.height / 720.0) ** 2)))
@@ -175,6 +190,7 @@ class Tracker:
         # the last _STILL_FRAMES frames' blocks, frame n at n % _STILL_FRAMES (NaN: none yet)
         self._recent = np.full((_STILL_FRAMES, N_JOINTS, 2), np.nan)
         self._taken: dict[int, Block] = {}  # this frame's accepted blocks
+        self.room: Room | None = None  # the start frame's colours off the suit (see_room)
 
     @staticmethod
     def _bone_px(xy: np.ndarray, old: np.ndarray) -> np.ndarray:
@@ -187,6 +203,26 @@ class Tracker:
         prev[seen] = upd[seen]
         out[_CHILD] = prev
         return out
+
+    def see_room(self, image: np.ndarray) -> None:
+        """Take in the start frame's colours away from the blocks at the joints' positions
+        (:mod:`tbha_core.room`): no lost joint is re-found on them."""
+        unlabelled: dict[str, list[tuple[int, int, int, int]]] = {}
+        for j in np.flatnonzero(~np.isfinite(self.pos).all(axis=1)):
+            win = self._reach_window(int(j))
+            unlabelled.setdefault(self.colour_of[int(j)], []).append(
+                win if win is not None else (0, 0, self.width, self.height)
+            )
+        self.room = Room(
+            image,
+            self.models,
+            self.gains,
+            self.white_level,
+            self.pos,
+            self.size,
+            self.block,
+            unlabelled,
+        )
 
     def seed(self, xy: Mapping[int, tuple[float, float]]) -> None:
         """Put joints where the user says they are (a correction)."""
@@ -251,7 +287,7 @@ class Tracker:
                     if not _inside_any(b.centre, done[colour]) and not _fringe(b, others[colour])
                 ]
                 if blocks:
-                    got = self._assign(rest[colour], pred, wins[colour], blocks, xy)
+                    got = self._assign(colour, rest[colour], pred, wins[colour], blocks, xy)
                     picked += [(colour, j, b) for j, b in got]
             # and none of the blocks given out here is another's fringe either
             settled += [(c, b) for c, _, b in picked if c != BLACK]
@@ -651,10 +687,16 @@ class Tracker:
                 if out is weights:
                     out = weights.copy()
                 out[y0:y1, x0:x1] = 0.0
+        mask = self.room.masks.get(colour) if self.room is not None else None
+        if mask is not None:
+            room = mask[oy : oy + h, ox : ox + w]
+            if room.any():
+                out = np.where(room > 0, np.float32(0.0), out)
         return out
 
     def _assign(
         self,
+        colour: str,
         idx: tuple[int, ...],
         pred: np.ndarray,
         windows: Sequence[tuple[int, int, int, int] | None],
@@ -663,6 +705,21 @@ class Tracker:
     ) -> list[tuple[int, Block]]:
         """The colour's joints and the candidates that fit them best (an assignment)."""
         big = 1e6
+        # a lost joint is not re-found on the room showing through, unless it was lost a
+        # moment ago and is where it was expected (a knee's block, lost for four frames,
+        # came back in front of a cushion of its colour)
+        room = (
+            [self.room.shows(colour, b) for b in blocks]
+            if self.room is not None and any(self.lost[j] for j in idx)
+            else [False] * len(blocks)
+        )
+
+        def near(j: int, b: int) -> bool:
+            if self.lost[j] > _STALE:
+                return False
+            (bx, by), (px, py) = blocks[b].centre, pred[j]
+            return math.hypot(bx - px, by - py) <= _ROOM_NEAR * self.size[j]
+
         cost = np.full((len(idx), len(blocks)), big)
         centres = [blk.centre for blk in blocks]
         log_sizes = [math.log(max(blk.size, 1.0)) for blk in blocks]
@@ -689,7 +746,7 @@ class Tracker:
                     continue
                 if lost:
                     floor = _REACQUIRE_AREA[0] / (max(1.0, blocks[b].aspect) if slant else 1.0)
-                    if not (
+                    if (room[b] and self.seen[j] and not near(j, b)) or not (
                         floor <= blocks[b].area / size**2 <= _REACQUIRE_AREA[1]
                         and self._plausible(j, blocks[b], xy)
                     ):
@@ -723,7 +780,21 @@ class Tracker:
 
     def _plausible(self, j: int, blk: Block, xy: np.ndarray) -> bool:
         """A block re-found after being lost must be within reach of its parent (or of the
-        nearest tracked ancestor, by the body's proportions)."""
+        nearest tracked ancestor, by the body's proportions), the hip's within reach of its
+        children tracked this frame; a torso block must leave the chest between the hip and
+        the neck, and a shoulder's or a hip joint's block must lie toward its end of the
+        torso. (Only the hip, which has no parent, is held by its children: a hand held by a
+        thing in the room kept its right elbow from being found again.)"""
+        x, y = blk.centre
+        for c in _CHILDREN[j] if j == _HIP else ():
+            if self.lost[c] == 0 and np.isfinite(xy[c]).all() and np.isfinite(self.bone_px[c]):
+                reach = 1.5 * self.bone_px[c] + 2 * self.size[j]
+                if math.hypot(x - xy[c, 0], y - xy[c, 1]) > reach:
+                    return False
+        if j in _TORSO_BLOCKS and not self._spine_straight(j, (x, y), xy):
+            return False
+        if _SPINE_SIDE[j] and not self._on_its_side(j, (x, y), xy):
+            return False
         p = PARENT[j]
         if p < 0:
             return True
@@ -735,7 +806,40 @@ class Tracker:
             if a < 0:
                 return True
             anchor, reach = self.pos[a], 1.3 * length + 2 * self.size[j]
-        return bool(np.hypot(blk.centre[0] - anchor[0], blk.centre[1] - anchor[1]) <= reach)
+        return bool(np.hypot(x - anchor[0], y - anchor[1]) <= reach)
+
+    def _on_its_side(self, j: int, at: tuple[float, float], xy: np.ndarray) -> bool:
+        """Whether a shoulder block at ``at`` lies toward the neck and a hip joint's block
+        toward the hip block, along the torso's axis (hip block to neck block, this frame's or
+        lately tracked): a shoulder and a hip joint share a colour, and with the back turned
+        one was re-found on the other's block. Over the 86 rendered cases the shoulders lie at
+        0.77 of the axis or beyond, the hip joints at 0.41 or short of it."""
+        ends = []
+        for k in (_HIP, _NECK):
+            if np.isfinite(xy[k]).all():
+                ends.append(xy[k])
+            elif self.lost[k] <= _STALE and np.isfinite(self.pos[k]).all():
+                ends.append(self.pos[k])
+            else:
+                return True
+        hip, axis = ends[0], ends[1] - ends[0]
+        length2 = float(axis @ axis)
+        if length2 < (2.0 * self.block) ** 2:
+            return True
+        t = float((np.asarray(at) - hip) @ axis) / length2
+        return t > _SPINE_SPLIT if _SPINE_SIDE[j] > 0 else t < _SPINE_SPLIT
+
+    def _spine_straight(self, j: int, at: tuple[float, float], xy: np.ndarray) -> bool:
+        """Whether the torso block ``j`` at ``at`` leaves the chest block between the hip and
+        the neck blocks tracked this frame: the angle at the chest over 90 degrees (its image
+        over the 86 rendered cases is 145 degrees or more; a squat's hip, lost behind a
+        thigh, was re-found on a red poster above the neck)."""
+        pts = {k: xy[k] for k in _TORSO_BLOCKS if k != j and np.isfinite(xy[k]).all()}
+        if len(pts) < 2:
+            return True
+        pts[j] = np.asarray(at, dtype=float)
+        a, b = pts[_HIP] - pts[_CHEST], pts[_NECK] - pts[_CHEST]
+        return float(a @ b) < 0.0
 
     def _update(self, xy: np.ndarray, pred: np.ndarray) -> None:
         found = np.isfinite(xy).all(axis=1)
@@ -749,6 +853,7 @@ class Tracker:
         self.vel[found & ~steady] = 0.0
         self.pos[found] = xy[found]
         self.lost[found] = 0
+        self.seen |= found
         gone = ~found
         self.lost[gone] += 1
         self.vel[gone] *= 0.5

@@ -240,6 +240,8 @@ def _run_frames(
                 tracker.seed(
                     {j: tuple(xy[j]) for j in range(N_JOINTS) if np.all(np.isfinite(xy[j]))}
                 )
+                if options.method == "robust":
+                    tracker.see_room(image)
             out_xy[i], out_c[i], out_s[i] = xy, conf, state
             if i % 10 == 9 and options.method == "robust":
                 tracker.update_models(image, xy)

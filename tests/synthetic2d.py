@@ -166,6 +166,24 @@ class FakeVideo:
             yield i, self.frame(i)
 
 
+class RoomVideo(FakeVideo):
+    """FakeVideo with things of suit colours in the room, behind the body: ``props`` holds
+    ``(x0, y0, x1, y1, rgb, first)``, a rectangle there from frame ``first`` on."""
+
+    def __init__(self, positions: np.ndarray, props: list, **kw: object) -> None:
+        super().__init__(positions, **kw)  # type: ignore[arg-type]
+        self.props = props
+
+    def frame(self, index: int) -> np.ndarray:
+        img = super().frame(index).copy()
+        for x0, y0, x1, y1, rgb, first in self.props:
+            if index >= first:
+                sub = img[int(y0) : int(y1), int(x0) : int(x1)]
+                room = np.all(np.abs(sub.astype(int) - (120, 125, 130)) < 12, axis=2)
+                sub[room] = rgb[::-1]
+        return img
+
+
 def moving_positions(n: int = 30, width: int = 640, height: int = 480) -> np.ndarray:
     """Frontal pose with the arms swinging and the body drifting right."""
     base = frontal_pose(width, height)
@@ -180,4 +198,12 @@ def moving_positions(n: int = 30, width: int = 640, height: int = 480) -> np.nda
     return out
 
 
-__all__ = ["FakeVideo", "SimpleSuit", "draw", "frontal_pose", "moving_positions", "N_JOINTS"]
+__all__ = [
+    "FakeVideo",
+    "RoomVideo",
+    "SimpleSuit",
+    "draw",
+    "frontal_pose",
+    "moving_positions",
+    "N_JOINTS",
+]

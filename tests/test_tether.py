@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from synthetic2d import FakeVideo, SimpleSuit, frontal_pose
+from synthetic2d import RoomVideo, SimpleSuit, frontal_pose
 
 from tbha_core import tracker as tracker_module
 from tbha_core.skeleton import INDEX, N_JOINTS
@@ -88,23 +88,6 @@ def test_a_still_block_counts_as_left_behind_only_when_the_body_moved() -> None:
     assert left_behind(moved, xy, still, BLOCK).all()
 
 
-class _PropVideo(FakeVideo):
-    """FakeVideo with squares of suit colours in the room, behind the body."""
-
-    def __init__(self, positions: np.ndarray, props: list, **kw: object) -> None:
-        super().__init__(positions, **kw)  # type: ignore[arg-type]
-        self.props = props
-
-    def frame(self, index: int) -> np.ndarray:
-        img = super().frame(index).copy()
-        for x, y, side, rgb in self.props:
-            x0, y0 = int(round(x - side / 2)), int(round(y - side / 2))
-            sub = img[y0 : y0 + side, x0 : x0 + side]
-            room = np.all(np.abs(sub.astype(int) - (120, 125, 130)) < 12, axis=2)
-            sub[room] = rgb[::-1]
-        return img
-
-
 def test_a_lost_hand_does_not_keep_a_square_in_the_room(monkeypatch: pytest.MonkeyPatch) -> None:
     # A purple square hangs behind the chest, hidden on the start frame. The actor moves to
     # the right and the left hand (purple) is hidden on frames 5-19; searched round its
@@ -116,12 +99,13 @@ def test_a_lost_hand_does_not_keep_a_square_in_the_room(monkeypatch: pytest.Monk
     pos = np.repeat(base[None], n, axis=0).astype(float)
     pos[:, :, 0] += 3.0 * np.arange(n)[:, None]
     chest = base[INDEX["chest"]]
-    props = [(chest[0], chest[1] + 25, 9, SimpleSuit().colours["purple"])]
+    x0, y0 = round(chest[0] - 4.5), round(chest[1] + 25 - 4.5)
+    props = [(x0, y0, x0 + 9, y0 + 9, SimpleSuit().colours["purple"], 0)]
     hidden = {i: ("l_hand",) for i in range(5, 20)}
     j = INDEX["l_hand"]
 
     def hand_error() -> np.ndarray:
-        tracks = track(_PropVideo(pos, props, hidden=hidden), SimpleSuit())
+        tracks = track(RoomVideo(pos, props, hidden=hidden), SimpleSuit())
         return np.linalg.norm(tracks.xy[:, j] - pos[:, j], axis=1)
 
     err = hand_error()

@@ -1,0 +1,102 @@
+"""The room's own colours (ours): where the start frame shows a suit colour off the suit.
+
+A room holds things of the suit's colours: posters, cushions, toys. A thing the size of a
+block is listed by the tracker on the start frame and never taken (``Tracker.static``). A
+larger one is no block while it is whole. But as the actor moves in front of it, the body cuts
+it into pieces, and a piece between an arm and the chest is block-sized and alone. A hand
+lost for a frame or two was re-found on such a piece of an orange poster, and held it for
+the rest of the clip, while the real hand, seen whole, was 150-220 px away.
+
+:class:`Room` keeps, for each colour, the start frame's pixels of that colour away from the
+labelled blocks (the camera is taken to stand still, as the static list takes it). A
+candidate most of whose area lies on them is the room showing through, not a block coming
+back into view. The tracker does not re-find a lost joint on one. A joint it is following
+may still pass in front of its colour's poster: its block is then cut out by the suit's
+white around it, or merged with the poster, and the tracker's other rules hold it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import cv2
+import numpy as np
+
+from tbha_core.blocks import Block
+from tbha_core.colour import ColourModel, membership_bgr
+
+#: A candidate is the room where this share of its area is on the room's pixels.
+ROOM_SHARE = 0.5
+#: A thing of this many blocks' areas or less, where a joint the start frame left unlabelled
+#: may be, is left out: it may be that joint's block (a kick's hand, seen but not labelled,
+#: was not found again for 50 frames).
+LARGER = 2.0
+
+
+class Room:
+    """Each colour's things on the start frame ``image`` (BGR), away from the blocks at
+    ``xy`` (16, 2; NaN: not labelled), each left out as a square of about its block's side in
+    ``sizes``. ``unlabelled`` holds, for each colour, the rectangles (x0, y0, x1, y1) where a
+    joint of that colour not labelled may be; a thing of about a block's size (of side
+    ``block``, pixels; see :data:`LARGER`) there is left out too."""
+
+    def __init__(
+        self,
+        image: np.ndarray,
+        models: Mapping[str, ColourModel],
+        gains: np.ndarray,
+        white_level: float,
+        xy: np.ndarray,
+        sizes: np.ndarray,
+        block: float,
+        unlabelled: Mapping[str, list[tuple[int, int, int, int]]] | None = None,
+    ):
+        h, w = image.shape[:2]
+        sides = np.where(np.isfinite(sizes), sizes, block)
+        labelled = [
+            (float(x), float(y), float(s))
+            for (x, y), s in zip(np.asarray(xy, dtype=float), sides, strict=True)
+            if np.isfinite(x) and np.isfinite(y)
+        ]
+        # each labelled block is left out as a square a little wider than its side ...
+        keep = np.ones((h, w), np.uint8)
+        for x, y, s in labelled:
+            r = 0.6 * s + 1.0
+            keep[max(0, int(y - r)) : int(y + r) + 1, max(0, int(x - r)) : int(x + r) + 1] = 0
+        # ... and a thing of about a block's size within a block's side of it, or where a
+        # joint not labelled may be, is left out whole: the rest of that block's blur, or
+        # the block itself
+        spare = {c: list(rects) for c, rects in (unlabelled or {}).items()}
+        near = [
+            (int(x - s - 2), int(y - s - 2), int(x + s + 3), int(y + s + 3)) for x, y, s in labelled
+        ]
+        least = LARGER * block**2
+        grow = np.ones((3, 3), np.uint8)
+        self.masks: dict[str, np.ndarray] = {}
+        for colour, model in models.items():
+            weights = membership_bgr(image, model, gains, white_level)
+            mask = (weights >= model.min_t).view(np.uint8) & keep
+            n, labels, stats, centres = cv2.connectedComponentsWithStats(mask, connectivity=8)
+            lut = np.ones(n, np.uint8)
+            lut[0] = 0
+            rects = near + spare.get(colour, [])
+            for k in np.flatnonzero(stats[:, cv2.CC_STAT_AREA] <= least):
+                cx, cy = centres[k]
+                if any(x0 <= cx < x1 and y0 <= cy < y1 for x0, y0, x1, y1 in rects):
+                    lut[k] = 0
+            mask = lut[labels]
+            if mask.any():
+                self.masks[colour] = cv2.dilate(mask, grow)
+
+    def share(self, colour: str, blk: Block) -> float:
+        """How much of ``blk``'s area (a ``colour`` candidate) the room's pixels cover."""
+        mask = self.masks.get(colour)
+        if mask is None:
+            return 0.0
+        x0, y0, x1, y1 = (int(round(v)) for v in blk.rect)
+        on = int(np.count_nonzero(mask[max(0, y0) : y1 + 1, max(0, x0) : x1 + 1]))
+        return on / max(blk.area, 1.0)
+
+    def shows(self, colour: str, blk: Block) -> bool:
+        """Whether ``blk`` is the room showing through (see the module's note)."""
+        return self.share(colour, blk) >= ROOM_SHARE
