@@ -31,6 +31,9 @@ ROOM_SHARE = 0.5
 #: may be, is left out: it may be that joint's block (a kick's hand, seen but not labelled,
 #: was not found again for 50 frames).
 LARGER = 2.0
+#: The room is seen at this fraction of the frame's side, each colour when first asked for
+#: (the whole frame's memberships of nine colours took 119 ms at 720p, 280 ms at 1080p).
+SCALE = 4
 
 
 class Room:
@@ -51,7 +54,12 @@ class Room:
         block: float,
         unlabelled: Mapping[str, list[tuple[int, int, int, int]]] | None = None,
     ):
-        h, w = image.shape[:2]
+        f = SCALE
+        self.size = (image.shape[1], image.shape[0])
+        h, w = image.shape[0] // f, image.shape[1] // f
+        # each cell the mean of f x f pixels
+        self._small = cv2.resize(image[: h * f, : w * f], (w, h), interpolation=cv2.INTER_AREA)
+        self._models, self._gains, self._white = models, gains, white_level
         sides = np.where(np.isfinite(sizes), sizes, block)
         labelled = [
             (float(x), float(y), float(s))
@@ -59,38 +67,52 @@ class Room:
             if np.isfinite(x) and np.isfinite(y)
         ]
         # each labelled block is left out as a square a little wider than its side ...
-        keep = np.ones((h, w), np.uint8)
+        self._keep = np.ones((h, w), np.uint8)
         for x, y, s in labelled:
             r = 0.6 * s + 1.0
-            keep[max(0, int(y - r)) : int(y + r) + 1, max(0, int(x - r)) : int(x + r) + 1] = 0
+            x0, x1 = max(0, int((x - r) / f)), int((x + r) / f) + 1
+            y0, y1 = max(0, int((y - r) / f)), int((y + r) / f) + 1
+            self._keep[y0:y1, x0:x1] = 0
         # ... and a thing of about a block's size within a block's side of it, or where a
         # joint not labelled may be, is left out whole: the rest of that block's blur, or
         # the block itself
-        spare = {c: list(rects) for c, rects in (unlabelled or {}).items()}
-        near = [
-            (int(x - s - 2), int(y - s - 2), int(x + s + 3), int(y + s + 3)) for x, y, s in labelled
-        ]
-        least = LARGER * block**2
-        grow = np.ones((3, 3), np.uint8)
-        self.masks: dict[str, np.ndarray] = {}
-        for colour, model in models.items():
-            weights = membership_bgr(image, model, gains, white_level)
-            mask = (weights >= model.min_t).view(np.uint8) & keep
-            n, labels, stats, centres = cv2.connectedComponentsWithStats(mask, connectivity=8)
-            lut = np.ones(n, np.uint8)
-            lut[0] = 0
-            rects = near + spare.get(colour, [])
-            for k in np.flatnonzero(stats[:, cv2.CC_STAT_AREA] <= least):
-                cx, cy = centres[k]
-                if any(x0 <= cx < x1 and y0 <= cy < y1 for x0, y0, x1, y1 in rects):
-                    lut[k] = 0
-            mask = lut[labels]
-            if mask.any():
-                self.masks[colour] = cv2.dilate(mask, grow)
+        self._spare = {c: list(rects) for c, rects in (unlabelled or {}).items()}
+        self._near = [(x - s - 2, y - s - 2, x + s + 3, y + s + 3) for x, y, s in labelled]
+        self._least = LARGER * block**2 / f**2
+        self._masks: dict[str, np.ndarray | None] = {}
+
+    def mask(self, colour: str) -> np.ndarray | None:
+        """The colour's room pixels, a uint8 image of the frame's size (1: the room), or None
+        where the start frame showed none of that colour off the suit."""
+        if colour in self._masks:
+            return self._masks[colour]
+        f = SCALE
+        model = self._models[colour]
+        weights = membership_bgr(self._small, model, self._gains, self._white)
+        small = (weights >= model.min_t).view(np.uint8) & self._keep
+        n, labels, stats, centres = cv2.connectedComponentsWithStats(small, connectivity=8)
+        lut = np.ones(n, np.uint8)
+        lut[0] = 0
+        rects = self._near + self._spare.get(colour, [])
+        for k in np.flatnonzero(stats[:, cv2.CC_STAT_AREA] <= self._least):
+            cx, cy = (centres[k] + 0.5) * f
+            if any(x0 <= cx < x1 and y0 <= cy < y1 for x0, y0, x1, y1 in rects):
+                lut[k] = 0
+        grown = cv2.dilate(lut[labels], np.ones((3, 3), np.uint8))
+        out: np.ndarray | None = None
+        if grown.any():
+            w, h = self.size
+            out = np.zeros((h, w), np.uint8)
+            sh, sw = grown.shape
+            out[: sh * f, : sw * f] = cv2.resize(
+                grown, (sw * f, sh * f), interpolation=cv2.INTER_NEAREST
+            )
+        self._masks[colour] = out
+        return out
 
     def share(self, colour: str, blk: Block) -> float:
         """How much of ``blk``'s area (a ``colour`` candidate) the room's pixels cover."""
-        mask = self.masks.get(colour)
+        mask = self.mask(colour)
         if mask is None:
             return 0.0
         x0, y0, x1, y1 = (int(round(v)) for v in blk.rect)

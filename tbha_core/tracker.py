@@ -687,7 +687,7 @@ class Tracker:
                 if out is weights:
                     out = weights.copy()
                 out[y0:y1, x0:x1] = 0.0
-        mask = self.room.masks.get(colour) if self.room is not None else None
+        mask = self.room.mask(colour) if self.room is not None else None
         if mask is not None:
             room = mask[oy : oy + h, ox : ox + w]
             if room.any():
