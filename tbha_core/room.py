@@ -10,9 +10,16 @@ the rest of the clip, while the real hand, seen whole, was 150-220 px away.
 :class:`Room` keeps, for each colour, the start frame's pixels of that colour away from the
 labelled blocks (the camera is taken to stand still, as the static list takes it). A
 candidate most of whose area lies on them is the room showing through, not a block coming
-back into view. The tracker does not re-find a lost joint on one. A joint it is following
-may still pass in front of its colour's poster: its block is then cut out by the suit's
-white around it, or merged with the poster, and the tracker's other rules hold it.
+back into view: the tracker does not re-find a lost joint on one, unless the joint was lost
+a moment ago and the candidate is where it was expected. Where a block is cut out of a larger
+region of its colour, the room's pixels are left out first (an elbow's block and the poster
+behind it seen as one region had put the elbow 16 px off for a whole clip).
+
+What it cannot do: a block that passes in front of a poster of its colour is still followed
+where the suit's white cuts it out, but one merged with the poster there is missing until it
+leaves it, its pixels being the poster's as the start frame saw them. Things the start frame
+did not show (the actor stood in front of them) are not the room's. Measured on the rendered
+cases in ``benchmarks/RESULTS.md``.
 """
 
 from __future__ import annotations

@@ -230,6 +230,7 @@ class Tracker:
             self.pos[j] = p
             self.vel[j] = 0.0
             self.lost[j] = 0
+            self.seen[j] = True
 
     # -- one frame ---------------------------------------------------------------------
     def step(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -812,8 +813,8 @@ class Tracker:
         """Whether a shoulder block at ``at`` lies toward the neck and a hip joint's block
         toward the hip block, along the torso's axis (hip block to neck block, this frame's or
         lately tracked): a shoulder and a hip joint share a colour, and with the back turned
-        one was re-found on the other's block. Over the 86 rendered cases the shoulders lie at
-        0.77 of the axis or beyond, the hip joints at 0.41 or short of it."""
+        one was re-found on the other's block. Over the 98 rendered cases the shoulders lie at
+        0.74 of the axis or beyond, the hip joints at 0.41 or short of it."""
         ends = []
         for k in (_HIP, _NECK):
             if np.isfinite(xy[k]).all():
@@ -832,7 +833,7 @@ class Tracker:
     def _spine_straight(self, j: int, at: tuple[float, float], xy: np.ndarray) -> bool:
         """Whether the torso block ``j`` at ``at`` leaves the chest block between the hip and
         the neck blocks tracked this frame: the angle at the chest over 90 degrees (its image
-        over the 86 rendered cases is 145 degrees or more; a squat's hip, lost behind a
+        over the 98 rendered cases is 144 degrees or more; a squat's hip, lost behind a
         thigh, was re-found on a red poster above the neck)."""
         pts = {k: xy[k] for k in _TORSO_BLOCKS if k != j and np.isfinite(xy[k]).all()}
         if len(pts) < 2:
