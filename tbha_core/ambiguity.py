@@ -215,16 +215,27 @@ def viterbi_second_order(
         d = points[t][None, :] - points[t - 1][:, None]
         return 0.01 * np.sum(np.sum(d * d, axis=-1) * w, axis=-1)
 
+    # The weighted squared acceleration |p_t[c] - 2 p_t-1[b] + p_t-2[a]|^2 of every triple of
+    # states, from each frame's squared norms and each pair of frames' dot products, all
+    # frames at once (one frame at a time, it was a third of a minute's reconstruction).
+    flat = (points * np.sqrt(w)[None, None, :, None]).reshape(n, S, -1)
+    sq = np.einsum("tsd,tsd->ts", flat, flat)
+    near = np.einsum("tbd,tcd->tbc", flat[1:-1], flat[2:])  # t-1 and t
+    far = np.einsum("tad,tcd->tac", flat[:-2], flat[2:])  # t-2 and t
+    back2 = np.einsum("tad,tbd->tab", flat[:-2], flat[1:-1])  # t-2 and t-1
     # D[a, b]: best cost of a sequence ending with states a at t-1 and b at t
     D = unary[0][:, None] + unary[1][None, :] + vel_cost(1)
     back = np.zeros((n, S, S), dtype=np.int64)
     for t in range(2, n):
-        acc = (
-            points[t][None, None, :]
-            - 2 * points[t - 1][None, :, None]
-            + points[t - 2][:, None, None]
-        )  # (a, b, c, k, 3)
-        c_acc = np.sum(np.sum(acc * acc, axis=-1) * w, axis=-1)
+        i = t - 2
+        c_acc = (
+            sq[t][None, None, :]
+            + 4.0 * sq[t - 1][None, :, None]
+            + sq[t - 2][:, None, None]
+            - 4.0 * near[i][None, :, :]
+            + 2.0 * far[i][:, None, :]
+            - 4.0 * back2[i][:, :, None]
+        )  # (a, b, c)
         total = D[:, :, None] + c_acc  # (a, b, c)
         back[t] = np.argmin(total, axis=0)
         D = np.min(total, axis=0) + unary[t][None, :] + vel_cost(t)

@@ -432,3 +432,34 @@ def test_the_balance_prior_is_level_under_a_camera_looking_down() -> None:
     level = cam0.to_camera(m.positions[:1])
     up0 = cam0.R @ np.array([0.0, 1.0, 0.0])
     assert balance_costs(level)[0, 0] == pytest.approx(balance_costs(level, up=up0)[0, 0])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_depth_programme_finds_the_cheapest_sequence(seed: int) -> None:
+    # Against every sequence of states tried in turn: unary costs plus weighted squared
+    # accelerations (and the small velocity tie-break), on points about 3 m away, as the
+    # limbs' candidates are.
+    import itertools
+
+    from tbha_core.ambiguity import viterbi_second_order
+
+    rng = np.random.default_rng(seed)
+    n, S, k = 6, 3, 2
+    pts = 3.0 + np.cumsum(rng.normal(0, 0.02, (n, S, k, 3)), axis=0)
+    unary = rng.normal(0, 1.0, (n, S))
+    sigma = rng.uniform(0.01, 0.05, k)
+    w = 1.0 / sigma**2
+
+    def cost(seq: tuple[int, ...]) -> float:
+        p = pts[np.arange(n), list(seq)]  # (n, k, 3)
+        acc = p[2:] - 2 * p[1:-1] + p[:-2]
+        vel = p[1:] - p[:-1]
+        return float(
+            unary[np.arange(n), list(seq)].sum()
+            + (np.sum(acc**2, axis=-1) * w).sum()
+            + 0.01 * (np.sum(vel**2, axis=-1) * w).sum()
+        )
+
+    best = min(itertools.product(range(S), repeat=n), key=cost)
+    got = tuple(int(s) for s in viterbi_second_order(unary, pts, sigma))
+    assert cost(got) == pytest.approx(cost(best), rel=1e-12)
