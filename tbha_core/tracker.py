@@ -59,7 +59,8 @@ _SPINE_SIDE = np.zeros(N_JOINTS, dtype=int)
 _SPINE_SIDE[[INDEX["r_shoulder"], INDEX["l_shoulder"]]] = 1
 _SPINE_SIDE[[INDEX["r_hip"], INDEX["l_hip"]]] = -1
 _SPINE_SPLIT = 0.6
-_CHILDREN = tuple(tuple(c for p, c in BONES if p == j) for j in range(N_JOINTS))
+#: the hip's children (chest and the hip joints): the hip, with no parent, is held by them
+_HIP_CHILDREN = tuple(c for p, c in BONES if p == _HIP)
 _PRIOR_TORSO = float(np.linalg.norm(rest_pose(1.0)[_NECK] - rest_pose(1.0)[_HIP]))
 #: After this many frames lost, a block is looked for within reach of its tracked ancestor.
 _STALE = 5
@@ -178,8 +179,7 @@ class Tracker:
         }
         # each one's (x, y, position tolerance, area), for the per-candidate test
         self._static_keys = {
-            colour: [(b.centre[0], b.centre[1], 0.3 * b.size, max(b.area, 1.0)) for b in blocks]
-            for colour, blocks in self.static.items()
+            colour: [_static_key(b) for b in blocks] for colour, blocks in self.static.items()
         }
         # the step until which each of them counts: the start frame's for ever, the blocks
         # dropped for a bone they stretched for a while
@@ -315,9 +315,7 @@ class Tracker:
                 if blk is not None:
                     colour = self.colour_of[j]
                     self.static[colour].append(blk)
-                    self._static_keys[colour].append(
-                        (blk.centre[0], blk.centre[1], 0.3 * blk.size, max(blk.area, 1.0))
-                    )
+                    self._static_keys[colour].append(_static_key(blk))
                     self._static_until[colour].append(self.n_steps + _DROPPED_FRAMES)
                     self._next_expiry = min(self._next_expiry, self.n_steps + _DROPPED_FRAMES)
                 xy[j] = np.nan
@@ -787,7 +785,7 @@ class Tracker:
         torso. (Only the hip, which has no parent, is held by its children: a hand held by a
         thing in the room kept its right elbow from being found again.)"""
         x, y = blk.centre
-        for c in _CHILDREN[j] if j == _HIP else ():
+        for c in _HIP_CHILDREN if j == _HIP else ():
             if self.lost[c] == 0 and np.isfinite(xy[c]).all() and np.isfinite(self.bone_px[c]):
                 reach = 1.5 * self.bone_px[c] + 2 * self.size[j]
                 if math.hypot(x - xy[c, 0], y - xy[c, 1]) > reach:
@@ -942,6 +940,11 @@ class Tracker:
         found = np.all(np.isfinite(xy), axis=1)
         self.pos[found] = xy[found]
         return xy, conf
+
+
+def _static_key(blk: Block) -> tuple[float, float, float, float]:
+    """A thing in the room's (x, y, position tolerance, area), for Tracker._is_static."""
+    return (blk.centre[0], blk.centre[1], 0.3 * blk.size, max(blk.area, 1.0))
 
 
 def _shrink(crop: np.ndarray, k: int) -> np.ndarray:
