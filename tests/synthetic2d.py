@@ -190,12 +190,19 @@ def moving_positions(n: int = 30, width: int = 640, height: int = 480) -> np.nda
     out = np.repeat(base[None], n, axis=0).astype(float)
     t = np.arange(n)
     out[:, :, 0] += 0.7 * t[:, None]
+    swing_arms(out, across=12.0, up=10.0, period=6.0)
+    return out
+
+
+def swing_arms(out: np.ndarray, across: float, up: float, period: float) -> None:
+    """Swing the elbows and hands of ``out`` (F, 16, 2) in place: out and up by ``across`` and
+    ``up`` pixels at the elbow (twice that at the hand) times sin(frame / ``period``)."""
+    wave = np.sin(np.arange(out.shape[0]) / period)
     for arm, sign in (("r_", -1), ("l_", 1)):
         for k, name in enumerate(("elbow", "hand")):
             j = INDEX[arm + name]
-            out[:, j, 0] += sign * (k + 1) * 12 * np.sin(t / 6.0)
-            out[:, j, 1] -= (k + 1) * 10 * np.sin(t / 6.0)
-    return out
+            out[:, j, 0] += sign * (k + 1) * across * wave
+            out[:, j, 1] -= (k + 1) * up * wave
 
 
 __all__ = [
@@ -205,5 +212,6 @@ __all__ = [
     "draw",
     "frontal_pose",
     "moving_positions",
+    "swing_arms",
     "N_JOINTS",
 ]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from synthetic2d import RoomVideo, SimpleSuit, frontal_pose
+from synthetic2d import RoomVideo, SimpleSuit, frontal_pose, swing_arms
 
 from tbha_core import tracker as tracker_module
 from tbha_core.skeleton import INDEX, N_JOINTS
@@ -39,11 +39,7 @@ def _moving_body(n: int, drift: float, grow: float = 0.0) -> np.ndarray:
     centre = base[INDEX["hip"]]
     out = centre + (base[None] - centre) * (1.0 + grow * t)[:, None, None]
     out[:, :, 0] += drift * t[:, None]
-    for arm, sign in (("r_", -1), ("l_", 1)):
-        for k, name in enumerate(("elbow", "hand")):
-            j = INDEX[arm + name]
-            out[:, j, 0] += sign * (k + 1) * 14 * np.sin(t / 4.0)
-            out[:, j, 1] -= (k + 1) * 18 * np.sin(t / 4.0)
+    swing_arms(out, across=14.0, up=18.0, period=4.0)
     return out
 
 
