@@ -33,7 +33,7 @@ from tbha_core.camera import Camera
 from tbha_core.lsq import data_only_loss
 from tbha_core.skeleton import INDEX, N_JOINTS, PARENT, rest_pose
 from tbha_core.torso_ambiguity import FacingSettings, choose_path
-from tbha_core.torso_problem import TorsoProblem, level_sight, sight_weight
+from tbha_core.torso_problem import TorsoProblem, level_sight, planted_weight, sight_weight
 
 log = logging.getLogger(__name__)
 
@@ -183,6 +183,15 @@ class TorsoSettings:
     sight_hop_share: that share of the pelvis's vertical acceleration in the image (the
                   largest within a quarter of a second either side) replaces
                   ``sight_accel`` where it is larger, so that a forward jump may push off.
+    planted_sigma: the pelvis's typical level speed along the line of sight, m/s, while
+                  both feet stand still in the image (soft-L1; 0: no such prior). The
+                  acceleration's prior lets a squat's distance swing slowly: a squat filmed
+                  from the front stood 0.46 m nearer when upright than at the bottom, the
+                  torso leant back to make its held spine fit, and the knees bent forward.
+                  Standing on both feet, the pelvis moves a few centimetres along the line of
+                  sight at most (the rendered squats: 0.06 m/s at most, 0.03 at the median).
+    planted_speed: a foot stands still while its block moves less than this many
+                  hip-to-neck lengths a second in the image.
     """
 
     sigma_px: float = 1.0
@@ -198,6 +207,8 @@ class TorsoSettings:
     lin_accel: float = 4.0
     sight_accel: float = 0.5
     sight_hop_share: float = 0.5
+    planted_sigma: float = 0.05
+    planted_speed: float = 0.3
     max_nfev: int = 30
     jacobian: str = "analytic"
 
@@ -298,6 +309,7 @@ def fit_torso(
         fps**2 / s.lin_accel,
         level_sight(t_start, up),
         sight_weight(xy, weight, fps, spine_m, s.sight_accel, s.sight_hop_share),
+        planted_weight(xy, weight, fps, s.planted_sigma, s.planted_speed),
     )
     x0 = np.concatenate([dims_start[1:], np.column_stack([rv0, t_start]).ravel()])
     if s.jacobian == "analytic":

@@ -10,7 +10,9 @@ rotation vector (a rotation applied before ``R_base``) and a translation. Residu
 3. the facing prior: the torso turned away while its front blocks are seen;
 4. the dimensions against those read off the upright frames;
 5. the pose's acceleration from frame to frame;
-6. the translation's acceleration along the level line of sight, soft-L1.
+6. the translation's acceleration along the level line of sight, soft-L1;
+7. the translation's velocity along the level line of sight while both feet stand still in
+   the image, soft-L1.
 
 The Jacobian is exact, so that the solver does not spend 27 residual evaluations per
 iteration on differencing (a minute's fit: 2.2 of its 4.6 s). The derivative of a rotation
@@ -77,7 +79,9 @@ class TorsoProblem:
     with the spine first; spine the held spine; dims_img, sig_dims (nd,) the dimensions'
     prior; R_base (3, 3); up (3,) the world's up; lean_sigma (forward, back, side);
     facing_margin and n_front (n,) the facing prior's margin and weights; w_rot, w_lin the
-    accelerations' weights.
+    accelerations' weights; sight (n, 3) the level lines of sight, w_sight the weight of each
+    frame's acceleration along them and w_planted (n - 1,) that of the velocity between two
+    frames (0 where the feet do not both stand still; none without ``sight``).
     """
 
     def __init__(
@@ -100,6 +104,7 @@ class TorsoProblem:
         w_lin: float,
         sight: np.ndarray | None = None,
         w_sight: np.ndarray | float = 0.0,
+        w_planted: np.ndarray | None = None,
     ) -> None:
         self.uv, self.blocks = uv, blocks
         self.w_across, self.w_up = w_across, w_up
@@ -120,6 +125,11 @@ class TorsoProblem:
         self.w_sight = (
             np.broadcast_to(np.asarray(w_sight, dtype=float), (self.n,))[1:-1] if on else None
         )
+        # the frame pairs (f, f + 1) whose velocity along the line of sight is held
+        wp = np.zeros(max(self.n - 1, 0)) if w_planted is None else np.asarray(w_planted, float)
+        self._planted = np.flatnonzero(wp > 0) if sight is not None else np.zeros(0, np.int64)
+        self.w_planted = wp[self._planted]
+        self.sight_planted = np.asarray(sight, dtype=float) if sight is not None else None
         self._structure()
 
     @property
@@ -172,6 +182,7 @@ class TorsoProblem:
         out.append((x[: self.nd] - self.dims_img) / self.sig_dims)
         out.append(self._acc @ x)
         out.append(self._along_sight(poses[:, 3:])[0])
+        out.append(self._planted_rows(poses[:, 3:])[0])
         return np.concatenate(out)
 
     def _along_sight(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -184,6 +195,19 @@ class TorsoProblem:
         g, dg = _soft_l1(a)
         coef = np.array([1.0, -2.0, 1.0])[None, :, None] * d[:, None, :]  # (n - 2, 3, 3)
         return g, (coef * (self.w_sight * dg)[:, None, None]).reshape(-1, 9)
+
+    def _planted_rows(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The translation's velocity along the level line of sight between the frames of each
+        pair whose feet stand still, soft-L1, and its (pairs, 6) derivative by the two frames'
+        translations."""
+        i = self._planted
+        if not i.size or self.sight_planted is None:
+            return np.zeros(0), np.zeros((0, 6))
+        d = self.sight_planted[i]
+        v = np.sum(d * (t[i + 1] - t[i]), axis=-1) * self.w_planted
+        g, dg = _soft_l1(v)
+        coef = (self.w_planted * dg)[:, None] * d
+        return g, np.concatenate([-coef, coef], axis=1)
 
     def _lean(self, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n, 2) lean residuals and their (n, 2, 3) derivative by the frame's rotation
@@ -265,6 +289,7 @@ class TorsoProblem:
                 d_face.ravel(),
                 self._tail,
                 self._along_sight(t)[1].ravel(),
+                self._planted_rows(t)[1].ravel(),
             ]
         )  # the order of :meth:`_structure`'s entries
         return sp.csr_matrix((data, self._indices, self._indptr), shape=self._shape)
@@ -285,6 +310,7 @@ class TorsoProblem:
             np.arange(nd),  # the dimensions' prior
             acc.indices,
             pose_cols[sight, 3:].ravel(),  # along the sight: translations
+            pose_cols[self._planted[:, None] + np.arange(2), 3:].ravel(),  # feet still
         ]
         per_row = np.concatenate(
             [
@@ -294,6 +320,7 @@ class TorsoProblem:
                 np.ones(nd, dtype=np.int64),
                 np.diff(acc.indptr),
                 np.full(len(sight), 9),
+                np.full(self._planted.size, 6),
             ]
         )
         self._indices = np.concatenate(cols).astype(np.int32)
@@ -353,6 +380,37 @@ def sight_weight(
         near = maximum_filter1d(acc, 2 * int(round(0.25 * fps)) + 1)
         sigma = np.maximum(sigma, hop_share * near)
     return fps**2 / sigma
+
+
+def planted_weight(
+    xy: np.ndarray, weight: np.ndarray, fps: float, sigma_ms: float, speed: float
+) -> np.ndarray:
+    """(F - 1,) the weight (fps over ``sigma_ms``) of the velocity along the line of sight
+    between frames f and f + 1 where both feet stand still in the image, 0 elsewhere (or
+    everywhere when ``sigma_ms`` is 0).
+
+    A foot stands still when its block moves less than ``speed`` hip-to-neck lengths a
+    second (the spine measured where it is longest; the speed fitted over a fifth of a
+    second either side, so that the tracker's jitter does not count) through a fifth of a
+    second either side, and both feet's blocks are observed there (weight > 0 in xy
+    (F, 16, 2), gap-filled px).
+    """
+    n = xy.shape[0]
+    out = np.zeros(max(n - 1, 0))
+    hip, neck = INDEX["hip"], INDEX["neck"]
+    ok = (weight[:, hip] > 0) & (weight[:, neck] > 0)
+    window = 2 * int(round(0.2 * fps)) + 1
+    if sigma_ms <= 0 or n < window or ok.sum() < 3:
+        return out
+    spine_px = float(np.percentile(np.linalg.norm(xy[ok, neck] - xy[ok, hip], axis=-1), 90.0))
+    feet = [INDEX["r_foot"], INDEX["l_foot"]]
+    velocity = savgol_filter(xy[:, feet], window, 2, deriv=1, axis=0)  # px a frame
+    step = np.linalg.norm(velocity, axis=-1).max(axis=1)
+    step[~np.all(weight[:, feet] > 0, axis=1)] = np.inf
+    moving = maximum_filter1d(step, window)
+    still = moving < speed * spine_px / fps
+    out[still[1:] & still[:-1]] = fps / sigma_ms
+    return out
 
 
 def _acceleration_matrix(n: int, nd: int, w: np.ndarray) -> sp.csr_matrix:
