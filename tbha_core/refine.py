@@ -14,6 +14,10 @@ divided by its standard deviation:
   the clip says how far the hand reaches toward the camera there, and the straight arm that
   the depth roots give without the elbow was the worst guess (a guard's hands 0.26 m too
   near the camera);
+- a weak preference for straighter knees: a standing leg fits its image almost as well with
+  the knee bent forward and the foot a little back, and nothing else here tells them apart;
+  on the rendered clips straight standing knees came out bent 18-27° (the median; 15-19°
+  from the joints' true 2D with the true camera), with it 8-15°;
 - weak priors: bone lengths near their initial estimate, the focal length near the
   calibration's; and one gauge: the skeleton's span equals the one the user's height gives
   (with one camera, scaling everything about the camera centre changes no pixel).
@@ -63,6 +67,8 @@ _RIGID_GID = np.array(RIGID_GROUP)
 #: Extremities accelerate more than the torso (m/s²).
 _LIMB_JOINTS = ("head", "r_elbow", "l_elbow", "r_knee", "l_knee")
 _END_JOINTS = ("r_hand", "l_hand", "r_foot", "l_foot")
+#: (hip joint, knee, foot) of the right and left leg, for the knees' straightness.
+_KNEES = tuple(tuple(INDEX[f"{s}_{j}"] for j in ("hip", "knee", "foot")) for s in "rl")
 #: (shoulder, elbow, hand) of the right and left arm, for the reach of an unseen elbow.
 _ARMS = tuple(tuple(INDEX[f"{side}_{j}"] for j in ("shoulder", "elbow", "hand")) for side in "rl")
 
@@ -78,6 +84,7 @@ class RefineSettings:
     sigma_limit:    joint-limit violation (dimensionless, see limits).
     prior_rel:      bone lengths against their initial estimate (relative).
     focal_prior_rel: focal length against the calibration's (relative).
+    sigma_knee_bend: a knee's bend, as 1 - cos of its angle (0.05: 18°; 0: no such prior).
     sigma_reach_m:  shoulder-to-hand distance of an arm whose elbow is unseen, against that of
                     an elbow bent by ``unseen_flexion_deg`` (metres); 0 leaves it out.
     loss, f_scale:  robust loss of ``least_squares`` and its scale (in standard deviations).
@@ -94,6 +101,7 @@ class RefineSettings:
     prior_rel: float = 0.05
     focal_prior_rel: float = 0.15
     sigma_reach_m: float = 0.05
+    sigma_knee_bend: float = 0.05
     unseen_flexion_deg: float = 90.0
     loss: str = "huber"
     f_scale: float = 3.0
@@ -254,6 +262,16 @@ class _Problem:
                 rows.append(rr)
                 cols.append(self.col(self.reach_f, jt, axis))
         r0 += rr.size
+        # straighter knees: one row per knee and frame on its hip joint, knee and foot
+        self.r_knee = r0
+        knees = _KNEES if self.s.sigma_knee_bend > 0 else ()
+        for kn, chain in enumerate(knees):
+            rr = r0 + np.arange(n) * len(knees) + kn
+            for jt in chain:
+                for axis in range(3):
+                    rows.append(rr)
+                    cols.append(self.col(np.arange(n), jt, axis))
+        r0 += n * len(knees)
         # priors: bone groups, the span gauge, the focal length
         self.r_prior = r0
         rows.append(r0 + np.arange(N_BONE_GROUPS))
@@ -299,6 +317,7 @@ class _Problem:
         out.append((limit_violations(P) / s.sigma_limit).ravel())
         d = P[self.reach_f, self.reach_h] - P[self.reach_f, self.reach_s]
         out.append((np.linalg.norm(d, axis=-1) - self.reach_d) / s.sigma_reach_m)
+        out.append(self._knees(P)[0].ravel())
         out.append((g - self.groups0) / (s.prior_rel * self.groups0))
         out.append(np.array([(span(g) - self.span0) / (1e-3 * self.span0)]))
         if self.refine_focal:
@@ -332,6 +351,7 @@ class _Problem:
         d = P[self.reach_f, self.reach_h] - P[self.reach_f, self.reach_s]
         u = d / (np.linalg.norm(d, axis=-1, keepdims=True) + 1e-12) / s.sigma_reach_m
         data += [u[:, axis] for axis in range(3)] + [-u[:, axis] for axis in range(3)]
+        data += self._knees(P)[1]
         data.append(1.0 / (s.prior_rel * self.groups0))
         data.append(span_weights() / (1e-3 * self.span0))
         if self.refine_focal:
@@ -342,6 +362,26 @@ class _Problem:
         if self.s.ray_parameters:
             J = J @ self._ray_chain(x)
         return J
+
+    def _knees(self, P: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+        """(F, 2) each knee's 1 - cos of its bend over ``sigma_knee_bend``, and the derivative's
+        columns in :meth:`_build_pattern`'s order (per knee: hip joint, knee, foot; x, y, z)."""
+        sigma = self.s.sigma_knee_bend
+        if sigma <= 0:
+            return np.zeros((self.n, 0)), []
+        res, cols = [], []
+        for a, m, b in _KNEES:
+            u, v = P[:, m] - P[:, a], P[:, b] - P[:, m]
+            nu = np.linalg.norm(u, axis=-1, keepdims=True) + 1e-12
+            nv = np.linalg.norm(v, axis=-1, keepdims=True) + 1e-12
+            uh, vh = u / nu, v / nv
+            c = np.sum(uh * vh, axis=-1, keepdims=True)
+            res.append((1.0 - c[:, 0]) / sigma)
+            d_u = -(vh - c * uh) / nu / sigma  # d res / d u
+            d_v = -(uh - c * vh) / nv / sigma
+            for d in (-d_u, d_u - d_v, d_v):  # by the hip joint, the knee, the foot
+                cols += [d[:, axis] for axis in range(3)]
+        return np.stack(res, axis=-1), cols
 
     def _shrink(self, x: np.ndarray) -> float:
         """f0 / f: with the focal length refined, the ray parameters (a, b) are image

@@ -14,14 +14,17 @@ from scenes import frontal_camera_on
 from tbha_core.calibration import calibrate, focal_prior
 from tbha_core.groundtruth import TrackSimulation, simulate_tracks
 from tbha_core.metrics import mpjpe_mm
-from tbha_core.reconstruction import reconstruct
+from tbha_core.reconstruction import ReconstructOptions, reconstruct
+from tbha_core.refine import RefineSettings
 from tbha_core.render import procedural_motion, scale_proportions
 from tbha_core.render.body import estimate_height
 from tbha_core.skeleton import INDEX, PARENT
 
 
 def _march(
-    limb_scale: dict[str, float] | None, names: tuple[str, ...]
+    limb_scale: dict[str, float] | None,
+    names: tuple[str, ...],
+    options: ReconstructOptions | None = None,
 ) -> tuple[dict[str, float], float]:
     """A procedural march (limbs scaled by ``limb_scale``) reconstructed from its projected
     truth seen from the front: the bones of ``names`` over the truth's, and MPJPE."""
@@ -31,7 +34,7 @@ def _march(
     height = estimate_height(m.positions)
     tracks = simulate_tracks(m, frontal_camera_on(m), TrackSimulation(seed=0))
     cal = calibrate(tracks, height=height, prior=focal_prior(1280, 720), method="prior")
-    pts = reconstruct(tracks, cal.camera, height=height)
+    pts = reconstruct(tracks, cal.camera, height=height, options=options or ReconstructOptions())
     p = m.positions
     ratio = {}
     for name in names:
@@ -74,7 +77,10 @@ def test_the_shin_follows_the_thigh_as_its_bounds_cannot_show_it(monkeypatch) ->
     import tbha_core.reconstruction as rec
     from tbha_core.robust import RobustSettings
 
-    ratio, err = _march(None, ("r_knee", "r_foot"))
+    # the rule alone: the refinement's preference for straighter knees shortens the shin a
+    # little more (thigh 0.975, shin 0.952 with it)
+    straight = ReconstructOptions(refine_settings=RefineSettings(sigma_knee_bend=0.0))
+    ratio, err = _march(None, ("r_knee", "r_foot"), straight)
     # measured: thigh 0.974, shin 0.974 of the truth, 30.3 mm, with OpenCV 4.14; thigh
     # 0.982, shin 0.968, 30.5 mm with OpenCV 5.1 (whose pose solvers differ a little)
     assert abs(ratio["r_knee"] - 1.0) <= 0.03
@@ -85,6 +91,6 @@ def test_the_shin_follows_the_thigh_as_its_bounds_cannot_show_it(monkeypatch) ->
     monkeypatch.setattr(
         rec, "RobustSettings", functools.partial(RobustSettings, shin_from_thigh=None)
     )
-    ratio_off, err_off = _march(None, ("r_foot",))
+    ratio_off, err_off = _march(None, ("r_foot",), straight)
     assert ratio_off["r_foot"] <= 0.96
     assert err < err_off - 4.0

@@ -402,6 +402,85 @@ def test_refinement_jacobian_matches_finite_differences() -> None:
             assert np.allclose(J[:, c], num, rtol=1e-4, atol=1e-3), f"column {c}"
 
 
+def test_knee_rows_jacobian_matches_finite_differences() -> None:
+    """The straighter-knee rows' derivative by every coordinate of the hip joints, knees
+    and feet, against central differences (bent legs, so the rows are not at their zero)."""
+    rng = np.random.default_rng(1)
+    n = 4
+    pose = swing_motion(n).positions + np.array([0.0, -1.0, 4.0])
+    for side in "rl":  # knees bent 30-50°
+        pose[:, INDEX[f"{side}_knee"], 2] -= rng.uniform(0.1, 0.2, n)
+    uv = 640 + 1000 * pose[..., :2] / pose[..., 2:3]
+    from tbha_core.bones import group_lengths, rigid_distances, span
+    from tbha_core.skeleton import bone_lengths_from_positions
+
+    g0 = group_lengths(bone_lengths_from_positions(pose))
+    prob = _Problem(
+        uv, np.ones((n, N_JOINTS)), 1000.0, 640.0, 360.0, 30.0, g0, span(g0), RefineSettings(),
+        False,
+    )  # fmt: skip
+    x = prob.pack(pose, g0, rigid_distances(pose))
+    rows = slice(prob.r_knee, prob.r_knee + 2 * n)
+    knees = np.asarray(prob.residuals(x)[rows])
+    assert np.min(knees) > 0.0 and np.max(knees) > 10.0  # 1 - cos over 0.05
+    J = prob.jacobian(x).toarray()[rows]
+    legs = [INDEX[f"{s}_{j}"] for s in "rl" for j in ("hip", "knee", "foot")]
+    cols = [int(prob.col(f, j, a)) for f in range(n) for j in legs for a in range(3)]
+    for c in cols:
+        h = 1e-6 * max(1.0, abs(x[c]))
+        xp, xm = x.copy(), x.copy()
+        xp[c] += h
+        xm[c] -= h
+        num = (prob.residuals(xp)[rows] - prob.residuals(xm)[rows]) / (2 * h)
+        assert np.allclose(J[:, c], num, rtol=1e-4, atol=1e-4), f"column {c}"
+    others = np.setdiff1d(np.arange(prob.nx), cols)
+    assert not np.any(J[:, others])  # no other joint's coordinate
+
+
+def test_standing_knees_stay_straight() -> None:
+    """A standing actor's straight legs, seen from the lens's 1.2 m, fit the image as well
+    with the thigh tilted forward and the knee bent: the refinement's weak preference for
+    straighter knees keeps them straighter. A wave (legs straight throughout) with the
+    blocks where the renderer sews them, projected with 0.3 px of noise, the true camera."""
+    from tbha_core.metrics import joint_errors_mm
+    from tbha_core.render.body import BodyShape, blocks, primitives
+
+    m = procedural_motion("wave", duration=3.0, seed=0)
+    cam = frontal_camera_on(m, 4.0, height=1.2, pitch_deg=5.0)
+    shape = BodyShape(height=1.75)
+    sewn = np.stack(
+        [[b.centre for b in blocks(p, shape, primitives(p, shape))] for p in m.positions]
+    )
+    n = sewn.shape[0]
+    uv = cam.project(sewn) + np.random.default_rng(0).normal(0.0, 0.3, (n, N_JOINTS, 2))
+    state = np.full((n, N_JOINTS), JointState.TRACKED, dtype=np.uint8)
+    tracks = Tracks2D(np.arange(n), uv, np.ones((n, N_JOINTS)), state, (1280, 720), 30.0)
+    cal = cam
+
+    def knee_bend(p: np.ndarray) -> np.ndarray:
+        out = []
+        for s in "rl":
+            a, k, f = (p[:, INDEX[f"{s}_{j}"]] for j in ("hip", "knee", "foot"))
+            u, v = k - a, f - k
+            c = np.sum(u * v, -1) / np.linalg.norm(u, axis=-1) / np.linalg.norm(v, axis=-1)
+            out.append(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+        return np.concatenate(out)
+
+    assert np.max(knee_bend(m.positions)) < 1.0
+    got: dict[float, tuple[float, float]] = {}
+    for sigma in (0.0, RefineSettings().sigma_knee_bend):
+        opts = ReconstructOptions(refine_settings=RefineSettings(sigma_knee_bend=sigma))
+        pts = reconstruct(tracks, cal, height=1.75, options=opts)
+        knees = np.nanmean(
+            joint_errors_mm(pts.xyz, m.positions)[:, [INDEX["r_knee"], INDEX["l_knee"]]]
+        )
+        got[sigma] = (float(np.nanmedian(knee_bend(pts.xyz))), float(knees))
+    (bend_off, knee_off), (bend_on, knee_on) = got[0.0], got[RefineSettings().sigma_knee_bend]
+    # measured: 24° and 62 mm without the preference, 12° and 29 mm with it
+    assert bend_off > 18.0 and bend_on < 15.0
+    assert knee_on < knee_off - 20.0
+
+
 def test_a_minute_of_video_reconstructs_whole(march: Motion) -> None:
     # a minute at 30 fps through every stage at once (about 6 s here; its speed is measured by
     # benchmarks/reconstruction.py against the same run's other figures, not asserted)
