@@ -185,9 +185,10 @@ class TorsoSettings:
                   ``sight_accel`` where it is larger, so that a forward jump may push off.
     planted_sigma: the pelvis's typical level speed along the line of sight, m/s, while
                   both feet stand still in the image (soft-L1; 0: no such prior). The
-                  acceleration's prior lets a squat's distance swing slowly: a squat filmed
-                  from the front stood 0.46 m nearer when upright than at the bottom, the
-                  torso leant back to make its held spine fit, and the knees bent forward.
+                  acceleration's prior lets a squat's distance swing slowly: a rendered
+                  squat's pelvis stood 0.9 m nearer upright than at the bottom in the first
+                  fit (truth: 5 cm), the torso leant back to make its held spine fit, and
+                  the knees bent forward.
                   Standing on both feet, the pelvis moves a few centimetres along the line of
                   sight at most (the rendered squats: 0.06 m/s at most, 0.03 at the median).
     planted_speed: a foot stands still while its block moves less than this many

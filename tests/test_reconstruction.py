@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scenes import frontal_camera_on
+from scipy.optimize._numdiff import approx_derivative
 
 from tbha_core.calibration import calibrate, focal_prior
 from tbha_core.camera import Camera
@@ -424,17 +425,12 @@ def test_knee_rows_jacobian_matches_finite_differences() -> None:
     knees = np.asarray(prob.residuals(x)[rows])
     assert np.min(knees) > 0.0 and np.max(knees) > 10.0  # 1 - cos over 0.05
     J = prob.jacobian(x).toarray()[rows]
+    num = approx_derivative(lambda v: prob.residuals(v)[rows], x, method="3-point")
+    assert np.allclose(J, num, rtol=1e-4, atol=1e-4)
     legs = [INDEX[f"{s}_{j}"] for s in "rl" for j in ("hip", "knee", "foot")]
     cols = [int(prob.col(f, j, a)) for f in range(n) for j in legs for a in range(3)]
-    for c in cols:
-        h = 1e-6 * max(1.0, abs(x[c]))
-        xp, xm = x.copy(), x.copy()
-        xp[c] += h
-        xm[c] -= h
-        num = (prob.residuals(xp)[rows] - prob.residuals(xm)[rows]) / (2 * h)
-        assert np.allclose(J[:, c], num, rtol=1e-4, atol=1e-4), f"column {c}"
-    others = np.setdiff1d(np.arange(prob.nx), cols)
-    assert not np.any(J[:, others])  # no other joint's coordinate
+    assert np.count_nonzero(np.any(J != 0, axis=0)) == len(cols) == n * 18
+    assert not np.any(np.delete(J, cols, axis=1))  # no other unknown
 
 
 def test_standing_knees_stay_straight() -> None:
