@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scenes import frontal_camera_on
+from scenes import frontal_camera_on, sewn_tracks
 from scipy.optimize._numdiff import approx_derivative
 from scipy.spatial.transform import Rotation
 
@@ -199,33 +199,13 @@ def test_squat_torso_refitted_with_the_blocks_its_limbs_carry() -> None:
 
     m = procedural_motion("squat", height=1.75, duration=3.0, fps=30.0, seed=0)
     cam = frontal_camera_on(m, 4.0, height=1.2, pitch_deg=5.0)
-    tracks = _sewn_tracks(m, cam)
+    tracks = sewn_tracks(m, cam)
     refit = reconstruct(tracks, cam, height=1.75)
     rigid = reconstruct(tracks, cam, height=1.75, options=ReconstructOptions(torso_refit=False))
     assert refit.meta["torso_ride_share"] > 0.1
     err, err_rigid = mpjpe_mm(refit.xyz, m.positions), mpjpe_mm(rigid.xyz, m.positions)
     assert err < err_rigid - 25.0
     assert err < 110.0
-
-
-def _sewn_tracks(m, cam) -> Tracks2D:  # type: ignore[no-untyped-def]
-    """Tracks of motion ``m`` with the blocks where the renderer sews them, projected exactly
-    (no tracker)."""
-    from tbha_core.render.body import BodyShape, blocks, primitives
-
-    shape = BodyShape(height=1.75)
-    sewn = np.stack(
-        [[b.centre for b in blocks(p, shape, primitives(p, shape))] for p in m.positions]
-    )
-    n = sewn.shape[0]
-    return Tracks2D(
-        np.arange(n),
-        cam.project(sewn),
-        np.ones((n, 16)),
-        np.full((n, 16), JointState.TRACKED, dtype=np.uint8),
-        image_size=(1280, 720),
-        fps=30.0,
-    )
 
 
 def test_torso_refit_rejected_where_the_blocks_do_not_ride() -> None:
@@ -384,7 +364,7 @@ def test_feet_standing_still_hold_a_squats_pelvis_distance() -> None:
 
     m = procedural_motion("squat", height=1.75, duration=3.0, fps=30.0, seed=0)
     cam = frontal_camera_on(m, 4.0, height=1.2, pitch_deg=5.0)
-    tracks = _sewn_tracks(m, cam)
+    tracks = sewn_tracks(m, cam)
 
     def level_distance(xyz: np.ndarray, centre: np.ndarray) -> np.ndarray:
         d = xyz[:, INDEX["hip"]] - centre

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scenes import frontal_camera_on
+from scenes import frontal_camera_on, sewn_tracks
 from scipy.optimize._numdiff import approx_derivative
 
 from tbha_core.calibration import calibrate, focal_prior
@@ -439,19 +439,10 @@ def test_standing_knees_stay_straight() -> None:
     straighter knees keeps them straighter. A wave (legs straight throughout) with the
     blocks where the renderer sews them, projected with 0.3 px of noise, the true camera."""
     from tbha_core.metrics import joint_errors_mm
-    from tbha_core.render.body import BodyShape, blocks, primitives
 
     m = procedural_motion("wave", duration=3.0, seed=0)
     cam = frontal_camera_on(m, 4.0, height=1.2, pitch_deg=5.0)
-    shape = BodyShape(height=1.75)
-    sewn = np.stack(
-        [[b.centre for b in blocks(p, shape, primitives(p, shape))] for p in m.positions]
-    )
-    n = sewn.shape[0]
-    uv = cam.project(sewn) + np.random.default_rng(0).normal(0.0, 0.3, (n, N_JOINTS, 2))
-    state = np.full((n, N_JOINTS), JointState.TRACKED, dtype=np.uint8)
-    tracks = Tracks2D(np.arange(n), uv, np.ones((n, N_JOINTS)), state, (1280, 720), 30.0)
-    cal = cam
+    tracks = sewn_tracks(m, cam, noise_px=0.3)
 
     def knee_bend(p: np.ndarray) -> np.ndarray:
         out = []
@@ -466,7 +457,7 @@ def test_standing_knees_stay_straight() -> None:
     got: dict[float, tuple[float, float]] = {}
     for sigma in (0.0, RefineSettings().sigma_knee_bend):
         opts = ReconstructOptions(refine_settings=RefineSettings(sigma_knee_bend=sigma))
-        pts = reconstruct(tracks, cal, height=1.75, options=opts)
+        pts = reconstruct(tracks, cam, height=1.75, options=opts)
         knees = np.nanmean(
             joint_errors_mm(pts.xyz, m.positions)[:, [INDEX["r_knee"], INDEX["l_knee"]]]
         )
