@@ -304,9 +304,9 @@ def planar_pose(
 
     cv2.solvePnPGeneric with SOLVEPNP_IPPE (the two solutions of a plane), each refined with
     cv2.solvePnPRefineLM; best first. Solutions with a point behind the camera are dropped.
-    Four points of which three lie on a line have no homography for IPPE; they are posed by
-    SOLVEPNP_SQPNP and that pose turned about the model's y axis (the spine's line), refined
-    the same way.
+    Where IPPE gives no pose in front of the camera (four points of which three lie on a line
+    have no homography), the points are posed by SOLVEPNP_SQPNP and that pose turned about
+    the model's y axis (the spine's line), refined the same way.
     """
     K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
     obj = np.ascontiguousarray(world, dtype=np.float64)
@@ -319,11 +319,13 @@ def planar_pose(
             "check the torso blocks of the calibration frame"
         ) from None
     out = _refined_in_front(obj, img, K, rvecs[:n], tvecs[:n])
-    if not out and len(obj) == 4:
+    if not out:
         # Four points, three of them on the spine's line (a far shoulder hidden all clip
-        # long, the actor turned 20° away): no homography, so IPPE finds nothing. The
-        # general solver poses them, and the plane turned about the spine from there in
-        # eighths of a turn finds the other pose that fits (the shoulder's depth mirrored).
+        # long, the actor turned 20° away): no homography, so IPPE finds nothing; and
+        # OpenCV 5.1's IPPE gave NaN poses for the five exact torso points of two rendered
+        # clips' first frames, near-collinear too. The general solver poses them, and the
+        # plane turned about the spine from there in eighths of a turn finds the other pose
+        # that fits (the shoulders' depths mirrored).
         try:
             n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, K, None, flags=cv2.SOLVEPNP_SQPNP)
         except cv2.error:

@@ -17,6 +17,7 @@ from tbha_core.calibration import (
     focal_prior,
     image_centre,
     measure_calibration,
+    planar_pose,
     synthetic_torso_views,
     torso_plane,
 )
@@ -317,6 +318,34 @@ def test_centred_actor_fails_tsai_but_not_auto() -> None:
     assert cal.method == "prior" and math.isnan(cal.tsai_focal_px)
     assert any("Tsai could not run" in w for w in cal.warnings)
     assert rotation_angle_deg(cal.camera.R, true.R) < 1e-3
+
+
+def test_an_exactly_frontal_centred_torso_gets_its_pose() -> None:
+    """A rendered actor exactly facing the camera, centred: the spine's three blocks on the
+    principal point's column, the shoulders mirror images (the true block centres of
+    q-squat-tall-p10's first frame, its height and the default prior's focal length, to the
+    last bit). OpenCV 5.1's IPPE returns NaN poses for exactly these numbers, and finite
+    ones for a focal length one bit smaller; the general solver's pose, turned about the
+    spine, stands in for them, and is the pose IPPE gives there."""
+    world = np.column_stack([torso_plane(1.9500000000000004), np.zeros(5)])
+    uv = np.array(
+        [
+            [639.5, 242.38331232710047],
+            [639.5, 291.5797131275068],
+            [639.5, 372.2417626074939],
+            [685.4975696273699, 249.6088390072229],
+            [593.5024303726301, 249.6088390072229],
+        ]
+    )
+    cx, cy = image_centre(1280, 720)
+    f = 1004.5987693551939
+    R, t, rms = planar_pose(world, uv, f, cx, cy)[0]
+    assert np.all(np.isfinite(R)) and np.all(np.isfinite(t)) and rms < 3.0
+    assert np.all((world @ R.T + t)[:, 2] > 0)
+    assert (R @ np.array([0.0, 0.0, 1.0]))[2] < -0.9  # the torso faces the camera
+    R1, t1, rms1 = planar_pose(world, uv, np.nextafter(f, 0.0), cx, cy)[0]
+    assert rotation_angle_deg(R, R1) < 0.01
+    assert np.allclose(t, t1, atol=1e-6) and rms == pytest.approx(rms1, abs=1e-6)
 
 
 def test_auto_uses_tsai_only_when_stable() -> None:
