@@ -323,9 +323,9 @@ def planar_pose(
         # Four points, three of them on the spine's line (a far shoulder hidden all clip
         # long, the actor turned 20° away): no homography, so IPPE finds nothing; and
         # OpenCV 5.1's IPPE gave NaN poses for the five exact torso points of two rendered
-        # clips' first frames, near-collinear too. The general solver poses them, and the
-        # plane turned about the spine from there in eighths of a turn finds the other pose
-        # that fits (the shoulders' depths mirrored).
+        # clips' first frames (one actor exactly centred and facing the camera). The general
+        # solver poses them, and the plane turned about the spine from there in eighths of a
+        # turn finds the other pose that fits (the shoulders' depths mirrored).
         try:
             n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, K, None, flags=cv2.SOLVEPNP_SQPNP)
         except cv2.error:
