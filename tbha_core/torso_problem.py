@@ -369,17 +369,25 @@ def sight_weight(
     n = xy.shape[0]
     if floor <= 0:
         return np.zeros(n)
-    hip, neck = INDEX["hip"], INDEX["neck"]
-    ok = (weight[:, hip] > 0) & (weight[:, neck] > 0)
     window = 2 * int(round(0.15 * fps)) + 1
     sigma = np.full(n, float(floor))
-    if n >= window and ok.sum() >= 3:
-        spine_px = np.percentile(np.linalg.norm(xy[ok, neck] - xy[ok, hip], axis=-1), 90.0)
-        metres = spine_m / max(float(spine_px), 1e-9)
-        acc = np.abs(savgol_filter(xy[:, hip, 1], window, 2, deriv=2)) * fps**2 * metres
+    spine_px = _spine_px(xy, weight)
+    if n >= window and spine_px is not None:
+        metres = spine_m / max(spine_px, 1e-9)
+        acc = np.abs(savgol_filter(xy[:, INDEX["hip"], 1], window, 2, deriv=2)) * fps**2 * metres
         near = maximum_filter1d(acc, 2 * int(round(0.25 * fps)) + 1)
         sigma = np.maximum(sigma, hop_share * near)
     return fps**2 / sigma
+
+
+def _spine_px(xy: np.ndarray, weight: np.ndarray) -> float | None:
+    """The hip-to-neck distance in the image where it is longest (the 90th percentile over
+    the frames where both blocks are observed), pixels; None with fewer than 3 such frames."""
+    hip, neck = INDEX["hip"], INDEX["neck"]
+    ok = (weight[:, hip] > 0) & (weight[:, neck] > 0)
+    if ok.sum() < 3:
+        return None
+    return float(np.percentile(np.linalg.norm(xy[ok, neck] - xy[ok, hip], axis=-1), 90.0))
 
 
 def planted_weight(
@@ -397,12 +405,10 @@ def planted_weight(
     """
     n = xy.shape[0]
     out = np.zeros(max(n - 1, 0))
-    hip, neck = INDEX["hip"], INDEX["neck"]
-    ok = (weight[:, hip] > 0) & (weight[:, neck] > 0)
     window = 2 * int(round(0.2 * fps)) + 1
-    if sigma_ms <= 0 or n < window or ok.sum() < 3:
+    spine_px = _spine_px(xy, weight)
+    if sigma_ms <= 0 or n < window or spine_px is None:
         return out
-    spine_px = float(np.percentile(np.linalg.norm(xy[ok, neck] - xy[ok, hip], axis=-1), 90.0))
     feet = [INDEX["r_foot"], INDEX["l_foot"]]
     velocity = savgol_filter(xy[:, feet], window, 2, deriv=1, axis=0)  # px a frame
     step = np.linalg.norm(velocity, axis=-1).max(axis=1)

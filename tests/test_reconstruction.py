@@ -438,20 +438,18 @@ def test_standing_knees_stay_straight() -> None:
     with the thigh tilted forward and the knee bent: the refinement's weak preference for
     straighter knees keeps them straighter. A wave (legs straight throughout) with the
     blocks where the renderer sews them, projected with 0.3 px of noise, the true camera."""
+    from tbha_core.limits import POSTURE_HINGES, posture_costs
     from tbha_core.metrics import joint_errors_mm
 
     m = procedural_motion("wave", duration=3.0, seed=0)
     cam = frontal_camera_on(m, 4.0, height=1.2, pitch_deg=5.0)
     tracks = sewn_tracks(m, cam, noise_px=0.3)
 
-    def knee_bend(p: np.ndarray) -> np.ndarray:
-        out = []
-        for s in "rl":
-            a, k, f = (p[:, INDEX[f"{s}_{j}"]] for j in ("hip", "knee", "foot"))
-            u, v = k - a, f - k
-            c = np.sum(u * v, -1) / np.linalg.norm(u, axis=-1) / np.linalg.norm(v, axis=-1)
-            out.append(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
-        return np.concatenate(out)
+    legs = [POSTURE_HINGES.index((f"{s}_hip", f"{s}_knee", f"{s}_foot")) for s in "rl"]
+
+    def knee_bend(p: np.ndarray) -> np.ndarray:  # degrees, both knees of every frame
+        cos = 1.0 - posture_costs(p)[:, legs]
+        return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))).ravel()
 
     assert np.max(knee_bend(m.positions)) < 1.0
     got: dict[float, tuple[float, float]] = {}
