@@ -22,7 +22,7 @@ hip-joint blocks, which ride on the upper arms and thighs, count mostly across t
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -32,7 +32,7 @@ from tbha_core.bones import BONE_GROUP, joint_lengths
 from tbha_core.camera import Camera
 from tbha_core.lsq import data_only_loss
 from tbha_core.skeleton import INDEX, N_JOINTS, PARENT, rest_pose
-from tbha_core.torso_ambiguity import FacingSettings, choose_path
+from tbha_core.torso_ambiguity import FacingSettings, TorsoPath, choose_path, mirror_poses
 from tbha_core.torso_problem import TorsoProblem, level_sight, planted_weight, sight_weight
 
 log = logging.getLogger(__name__)
@@ -130,6 +130,7 @@ class TorsoFit:
     up:      (3,) the world's up in the camera frame, as the fit found it.
     pitch_deg: the camera's pitch that up implies (down positive).
     blocks:  (F, 16, 3) camera-frame torso blocks as the model places them (others NaN).
+    cost:    the fit's final least-squares cost (NaN where not fitted).
     """
 
     model: np.ndarray
@@ -140,6 +141,7 @@ class TorsoFit:
     up: np.ndarray
     pitch_deg: float
     blocks: np.ndarray
+    cost: float = float("nan")
 
 
 @dataclass(frozen=True, slots=True)
@@ -193,6 +195,11 @@ class TorsoSettings:
                   sight at most (the rendered squats: 0.06 m/s at most, 0.03 at the median).
     planted_speed: a foot stands still while its block moves less than this many
                   hip-to-neck lengths a second in the image.
+    mirror_frames: the fit is run from the chosen path's poses and from their mirror images
+                  (:func:`tbha_core.torso_ambiguity.mirror_poses`), on every k-th frame so
+                  that at most this many are judged, and the branch whose fit ends at the
+                  lower cost is kept (0: the chosen path alone). The path is chosen before
+                  the model's proportions are fitted, and there the two branches fit alike.
     """
 
     sigma_px: float = 1.0
@@ -210,6 +217,7 @@ class TorsoSettings:
     sight_hop_share: float = 0.5
     planted_sigma: float = 0.05
     planted_speed: float = 0.3
+    mirror_frames: int = 120
     max_nfev: int = 30
     jacobian: str = "analytic"
 
@@ -240,7 +248,8 @@ def fit_torso(
     prior, whose spine sets the model's scale (held: one camera cannot see the scale).
 
     The model starts from the image of the upright frames (:func:`dims_from_image`), the poses
-    from the mirror-ambiguity choice of :mod:`tbha_core.torso_ambiguity`; the fit then moves
+    from the mirror-ambiguity choice of :mod:`tbha_core.torso_ambiguity` or from their mirror
+    images, whichever ends lower (``settings.mirror_frames``); the fit then moves
     the dimensions (within ``sigma_dims_rel`` of the spine) and every pose together, with the
     lean and facing priors, the pose changing smoothly from frame to frame.
 
@@ -270,6 +279,8 @@ def fit_torso(
     trunk[enough, 5:] = False
     if start is None:
         path = choose_path(uv, trunk, model_from_dims(dims_img)[idx] + blocks0, camera.K, s.facing)
+        if s.mirror_frames > 0:
+            return _either_branch(xy, weight, camera, groups, fps, s, height, path, dims_img)
         R_start, t_start, up = path.R, path.t, path.up
         dims_start = dims_img
     else:
@@ -348,7 +359,80 @@ def fit_torso(
         pitch,
         ", ".join(f"{nm}={v:.3f}" for nm, v in zip(_DIMS, dims, strict=True)),
     )
-    return TorsoFit(model, pts, R, poses[:, 3:].copy(), rms, up, pitch, on_body)
+    return TorsoFit(model, pts, R, poses[:, 3:].copy(), rms, up, pitch, on_body, float(sol.cost))
+
+
+#: The mirrored branch replaces the chosen one only where its cost is this much lower: from
+#: either start the fit often ends at one and the same pose (a frontal actor's two costs
+#: agreed to 5 digits), and a start other than the chosen path then changes only where the
+#: full fit stops.
+MIRROR_MARGIN = 0.01
+
+
+def _either_branch(
+    xy: np.ndarray,
+    weight: np.ndarray,
+    camera: Camera,
+    groups: np.ndarray,
+    fps: float,
+    settings: TorsoSettings,
+    height: float,
+    path: TorsoPath,
+    dims: np.ndarray,
+) -> TorsoFit:
+    """The fit from the chosen poses ``path`` or from their mirror images, whichever ends
+    at the lower cost (by :data:`MIRROR_MARGIN`).
+
+    The path is chosen with the model read off the image as if the actor faced the camera
+    (:func:`dims_from_image`), and there both mirror images of a nearly flat torso fit
+    alike; which one the clip's blocks agree with shows only once the model's proportions
+    are fitted too. From the true blocks of a boxer turning 15-37° one way, the path took
+    the other for most of the clip (facing 30° off at the median); the fit from its mirror
+    images ends at a cost 4 % lower, 6° off.
+
+    A clip longer than ``settings.mirror_frames`` is first judged on every k-th frame, so
+    that no more are: only where the mirror images end lower there is the whole clip fitted
+    from them too, and the lower of the two whole fits kept.
+    """
+    n = xy.shape[0]
+    step = max(1, -(-n // settings.mirror_frames))
+    model = model_from_dims(dims)
+    empty = np.empty(0)
+    branches = (path.R, mirror_poses(path.R, path.t))
+
+    def start(R: np.ndarray, s: slice) -> TorsoFit:  # a start's model, poses and up are read
+        return TorsoFit(model, empty, R[s], path.t[s], float("nan"), path.up, 0.0, empty)
+
+    def lower(a: TorsoFit, b: TorsoFit, frames: int) -> bool:
+        log.info(
+            "torso fit's branches on %d frames: cost %.1f as chosen, %.1f mirrored",
+            frames,
+            a.cost,
+            b.cost,
+        )
+        return b.cost < (1.0 - MIRROR_MARGIN) * a.cost
+
+    whole = slice(None)
+    chosen = fit_torso(
+        xy, weight, camera, groups, fps, settings, height, start=start(path.R, whole)
+    )
+    if step > 1:
+        sub = slice(None, None, step)
+        # a second or so between the frames judged is too coarse for the priors measured
+        # over a fraction of a second (a hop's push, the feet standing still)
+        judge = replace(settings, sight_accel=0.0, planted_sigma=0.0)
+        a, b = (
+            fit_torso(
+                xy[sub], weight[sub], camera, groups, fps / step, judge, height, start=start(R, sub)
+            )
+            for R in branches
+        )
+        if not lower(a, b, len(range(n)[sub])):
+            return chosen
+    mirrored = fit_torso(
+        xy, weight, camera, groups, fps, settings, height, start=start(branches[1], whole)
+    )
+    return mirrored if lower(chosen, mirrored, n) else chosen
 
 
 #: The dimensions' prior standard deviations hold for a clip of this many frames (3 s).

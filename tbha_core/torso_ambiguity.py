@@ -18,7 +18,8 @@ that turns least from frame to frame and best fits what is known about people an
 - when one of a left/right pair (shoulders, hip joints) is seen and the other is hidden, the
   seen one is the nearer.
 
-The chosen poses start the whole-clip torso fit (:mod:`tbha_core.torso`).
+The chosen poses, or their mirror images (:func:`mirror_poses`) where the fit from those ends
+at a lower cost, start the whole-clip torso fit (:mod:`tbha_core.torso`).
 """
 
 from __future__ import annotations
@@ -247,6 +248,22 @@ def choose_path(
         observed=np.isin(np.arange(uv.shape[0]), obs),
         switched=switched,
     )
+
+
+def mirror_poses(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The mirror images (F, 3, 3) of poses R (F, 3, 3) at t (F, 3): the model's forward axis
+    reflected across the line of sight to t, by the smallest rotation: near the other of a
+    flat pattern's two poses (IPPE's also turns a little about the forward axis; a fit
+    started here finds it). A torso facing along its line of sight is its own mirror
+    image."""
+    sight = t / np.maximum(np.linalg.norm(t, axis=-1, keepdims=True), 1e-12)
+    w = R[:, :, 2]
+    twin = 2.0 * np.sum(w * sight, axis=-1, keepdims=True) * sight - w
+    axis = np.cross(w, twin)
+    sin = np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = np.arctan2(sin, np.sum(w * twin, axis=-1, keepdims=True))
+    turn = Rotation.from_rotvec(axis / np.maximum(sin, 1e-12) * angle)
+    return turn.as_matrix() @ R
 
 
 def _fill(obs: np.ndarray, R: np.ndarray, t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:

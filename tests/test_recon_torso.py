@@ -8,6 +8,8 @@ model's depths.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scenes import frontal_camera_on, sewn_tracks
@@ -34,6 +36,7 @@ from tbha_core.torso_ambiguity import (
     choose_path,
     evidence_cost,
     lean_cost,
+    mirror_poses,
     up_from_pitch,
 )
 from tbha_core.torso_problem import TorsoProblem, level_sight, planted_weight, sight_weight
@@ -175,6 +178,59 @@ def test_a_torso_whose_far_shoulder_never_shows_is_fitted() -> None:
     assert not observed_mask(tracks)[:, far].any()
     _, err = _fit_up_error_deg(tracks, cal.camera, cam, m.positions)
     assert np.median(err) < 5.0 and np.max(err) < 12.0, (np.median(err), np.max(err))
+
+
+def test_mirror_poses_reflect_the_forward_axis_across_the_line_of_sight() -> None:
+    R = _facing_camera() @ Rotation.from_rotvec([0.0, np.radians(30.0), 0.0]).as_matrix()
+    t = np.array([[0.2, 0.3, 4.0]])
+    twin = mirror_poses(R[None], t)[0]
+    sight = t[0] / np.linalg.norm(t[0])
+    w, w_twin = R[:, 2], twin[:, 2]
+    assert np.allclose(w + w_twin, 2.0 * (w @ sight) * sight)  # reflected across the sight
+    assert np.allclose(twin.T @ twin, np.eye(3)) and np.isclose(np.linalg.det(twin), 1.0)
+    assert np.allclose(mirror_poses(twin[None], t)[0], R)
+    # a torso facing straight along its line of sight is its own mirror image
+    facing = Rotation.align_vectors([-sight], [[0.0, 0.0, 1.0]])[0].as_matrix()
+    assert np.allclose(mirror_poses(facing[None], t)[0], facing)
+
+
+def _facing_deg(R: np.ndarray) -> np.ndarray:
+    """The model's forward axis's turn about the camera's vertical, from facing it."""
+    return np.degrees(np.arctan2(R[:, 0, 2], -R[:, 2, 2]))
+
+
+@pytest.mark.parametrize("judged", [120, 50])
+def test_a_torso_started_on_its_mirror_branch_ends_on_the_true_one(monkeypatch, judged) -> None:  # type: ignore[no-untyped-def]
+    # A march filmed from 40° to the side, with the sewn blocks. The path is made to start
+    # on the mirror branch (as the chosen path did for a boxer turning 15-37° one way, from
+    # his true blocks: 30° off); the fit tried from both branches keeps the true one, on the
+    # whole clip of 120 frames and where every third frame is judged first (50).
+    # Measured: 0.7° off at the median both ways; without the test 69° off.
+    import tbha_core.torso as torso
+
+    m = procedural_motion("march", seed=1)
+    cam = frontal_camera_on(m, yaw_deg=40.0)
+    tracks = sewn_tracks(m, cam, noise_px=0.5)
+    observed = observed_mask(tracks)
+    xy, _ = fill_gaps(tracks.xy, observed)
+    truth = cam.to_camera(m.positions)
+    forward = np.cross(
+        truth[:, INDEX["l_shoulder"]] - truth[:, INDEX["r_shoulder"]],
+        truth[:, INDEX["neck"]] - truth[:, INDEX["hip"]],
+    )
+    true_deg = np.degrees(np.arctan2(forward[:, 0], -forward[:, 2]))
+
+    def mirrored(*args, **kwargs):  # type: ignore[no-untyped-def]
+        path = choose_path(*args, **kwargs)
+        return replace(path, R=mirror_poses(path.R, path.t))
+
+    monkeypatch.setattr(torso, "choose_path", mirrored)
+    off = {}
+    for frames in (judged, 0):
+        settings = TorsoSettings(mirror_frames=frames)
+        fit = fit_torso(xy, observed.astype(float), cam, prior_groups(1.75), m.fps, settings)
+        off[frames] = np.median(np.abs((_facing_deg(fit.R) - true_deg + 180.0) % 360.0 - 180.0))
+    assert off[judged] < 3.0 and off[0] > 45.0, off
 
 
 def test_torso_settings_reach_the_fit() -> None:
