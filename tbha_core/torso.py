@@ -387,8 +387,8 @@ def _either_branch(
     (:func:`dims_from_image`), and there both mirror images of a nearly flat torso fit
     alike; which one the clip's blocks agree with shows only once the model's proportions
     are fitted too. From the true blocks of a boxer turning 15-37° one way, the path took
-    the other for most of the clip (facing 30° off at the median); the fit from its mirror
-    images ends at a cost 4 % lower, 6° off.
+    the other for most of the clip (facing 40° off at the median); the fit from its mirror
+    images ends at a cost 1.6 % lower, 14.5° off.
 
     A clip longer than ``settings.mirror_frames`` is first judged on every k-th frame, so
     that no more are: only where the mirror images end lower there is the whole clip fitted
