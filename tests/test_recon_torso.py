@@ -194,9 +194,10 @@ def test_mirror_poses_reflect_the_forward_axis_across_the_line_of_sight() -> Non
     assert np.allclose(mirror_poses(facing[None], t)[0], facing)
 
 
-def _facing_deg(R: np.ndarray) -> np.ndarray:
-    """The model's forward axis's turn about the camera's vertical, from facing it."""
-    return np.degrees(np.arctan2(R[:, 0, 2], -R[:, 2, 2]))
+def _facing_deg(forward: np.ndarray) -> np.ndarray:
+    """How far forward vectors (F, 3), camera frame, turn about the camera's vertical from
+    facing it, degrees."""
+    return np.degrees(np.arctan2(forward[:, 0], -forward[:, 2]))
 
 
 @pytest.mark.parametrize("judged", [120, 50])
@@ -218,7 +219,7 @@ def test_a_torso_started_on_its_mirror_branch_ends_on_the_true_one(monkeypatch, 
         truth[:, INDEX["l_shoulder"]] - truth[:, INDEX["r_shoulder"]],
         truth[:, INDEX["neck"]] - truth[:, INDEX["hip"]],
     )
-    true_deg = np.degrees(np.arctan2(forward[:, 0], -forward[:, 2]))
+    true_deg = _facing_deg(forward)
 
     def mirrored(*args, **kwargs):  # type: ignore[no-untyped-def]
         path = choose_path(*args, **kwargs)
@@ -229,7 +230,9 @@ def test_a_torso_started_on_its_mirror_branch_ends_on_the_true_one(monkeypatch, 
     for frames in (judged, 0):
         settings = TorsoSettings(mirror_frames=frames)
         fit = fit_torso(xy, observed.astype(float), cam, prior_groups(1.75), m.fps, settings)
-        off[frames] = np.median(np.abs((_facing_deg(fit.R) - true_deg + 180.0) % 360.0 - 180.0))
+        off[frames] = np.median(
+            np.abs((_facing_deg(fit.R[:, :, 2]) - true_deg + 180.0) % 360.0 - 180.0)
+        )
     assert off[judged] < 3.0 and off[0] > 45.0, off
 
 
