@@ -32,7 +32,13 @@ from tbha_core.bones import BONE_GROUP, joint_lengths
 from tbha_core.camera import Camera
 from tbha_core.lsq import data_only_loss
 from tbha_core.skeleton import INDEX, N_JOINTS, PARENT, rest_pose
-from tbha_core.torso_ambiguity import FacingSettings, TorsoPath, choose_path, mirror_poses
+from tbha_core.torso_ambiguity import (
+    FacingSettings,
+    TorsoPath,
+    choose_path,
+    fill_poses,
+    mirror_poses,
+)
 from tbha_core.torso_problem import TorsoProblem, level_sight, planted_weight, sight_weight
 
 log = logging.getLogger(__name__)
@@ -392,7 +398,11 @@ def _either_branch(
 
     A clip longer than ``settings.mirror_frames`` is first judged on every k-th frame, so
     that no more are: only where the mirror images end lower there is the whole clip fitted
-    from them too, and the lower of the two whole fits kept.
+    from them too, and the lower of the two whole fits kept. Each whole fit starts from its
+    branch's fit on those frames (its proportions, its poses interpolated between them): the
+    whole fit stops at ``max_nfev`` short of its optimum, and from there it ends nearer
+    (98 rendered cases, tracked: 60.9 -> 59.6 mm; from the chosen path, as twice the
+    evaluations gave, 59.8).
     """
     n = xy.shape[0]
     step = max(1, -(-n // settings.mirror_frames))
@@ -413,25 +423,33 @@ def _either_branch(
         return b.cost < (1.0 - MIRROR_MARGIN) * a.cost
 
     whole = slice(None)
-    chosen = fit_torso(
-        xy, weight, camera, groups, fps, settings, height, start=start(path.R, whole)
-    )
-    if step > 1:
-        sub = slice(None, None, step)
-        # a second or so between the frames judged is too coarse for the priors measured
-        # over a fraction of a second (a hop's push, the feet standing still)
-        judge = replace(settings, sight_accel=0.0, planted_sigma=0.0)
-        a, b = (
-            fit_torso(
-                xy[sub], weight[sub], camera, groups, fps / step, judge, height, start=start(R, sub)
-            )
+    if step == 1:
+        chosen, mirrored = (
+            fit_torso(xy, weight, camera, groups, fps, settings, height, start=start(R, whole))
             for R in branches
         )
-        if not lower(a, b, len(range(n)[sub])):
-            return chosen
-    mirrored = fit_torso(
-        xy, weight, camera, groups, fps, settings, height, start=start(branches[1], whole)
+        return mirrored if lower(chosen, mirrored, n) else chosen
+    sub = slice(None, None, step)
+    frames = np.arange(n)[sub]
+    # a second or so between the frames judged is too coarse for the priors measured over a
+    # fraction of a second (a hop's push, the feet standing still)
+    judge = replace(settings, sight_accel=0.0, planted_sigma=0.0)
+    a, b = (
+        fit_torso(
+            xy[sub], weight[sub], camera, groups, fps / step, judge, height, start=start(R, sub)
+        )
+        for R in branches
     )
+
+    def whole_from(few: TorsoFit) -> TorsoFit:  # the whole clip from the sampled frames' fit
+        R, t = fill_poses(frames, few.R, few.t, n)
+        begin = TorsoFit(few.model, empty, R, t, float("nan"), path.up, 0.0, empty)
+        return fit_torso(xy, weight, camera, groups, fps, settings, height, start=begin)
+
+    chosen = whole_from(a)
+    if not lower(a, b, frames.size):
+        return chosen
+    mirrored = whole_from(b)
     return mirrored if lower(chosen, mirrored, n) else chosen
 
 

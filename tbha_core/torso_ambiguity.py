@@ -242,7 +242,7 @@ def choose_path(
     better = np.argmin(np.where(v, reprojection_cost(res[obs], s), np.inf), axis=1)
     switched = int(np.sum(states != better))
     return TorsoPath(
-        *_fill(obs, chosen_R, chosen_t, uv.shape[0]),
+        *fill_poses(obs, chosen_R, chosen_t, uv.shape[0]),
         up=up,
         pitch_deg=float(np.degrees(np.arcsin(np.clip(-up[2], -1.0, 1.0)))),
         observed=np.isin(np.arange(uv.shape[0]), obs),
@@ -266,7 +266,9 @@ def mirror_poses(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     return turn.as_matrix() @ R
 
 
-def _fill(obs: np.ndarray, R: np.ndarray, t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+def fill_poses(
+    obs: np.ndarray, R: np.ndarray, t: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Poses of all n frames from those of frames ``obs``: slerp inside, held at the ends."""
     frames = np.arange(n)
     inside = np.clip(frames, obs[0], obs[-1])

@@ -206,7 +206,7 @@ def test_a_torso_started_on_its_mirror_branch_ends_on_the_true_one(monkeypatch, 
     # on the mirror branch (as the chosen path did for a boxer turning 15-37° one way, from
     # his true blocks: 40° off); the fit tried from both branches keeps the true one, on the
     # whole clip of 120 frames and where every third frame is judged first (50).
-    # Measured: 0.7° off at the median both ways; without the test 69° off.
+    # Measured: 0.7° and 0.5° off at the median; without the test 69° off.
     import tbha_core.torso as torso
 
     m = procedural_motion("march", seed=1)
