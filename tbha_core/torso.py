@@ -400,9 +400,9 @@ def _either_branch(
     that no more are: only where the mirror images end lower there is the whole clip fitted
     from them too, and the lower of the two whole fits kept. Each whole fit starts from its
     branch's fit on those frames (its proportions, its poses interpolated between them): the
-    whole fit stops at ``max_nfev`` short of its optimum, and from there it ends nearer
-    (98 rendered cases, tracked: 60.9 -> 59.6 mm; from the chosen path, as twice the
-    evaluations gave, 59.8).
+    whole fit stops at ``max_nfev`` short of its optimum, and from there it ends nearer (98
+    rendered cases, tracked: 60.9 -> 59.6 mm; twice the evaluations from the chosen path
+    gave 59.8, and a minute's clip then took 10.4 s).
     """
     n = xy.shape[0]
     step = max(1, -(-n // settings.mirror_frames))
