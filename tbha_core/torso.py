@@ -406,12 +406,13 @@ def _either_branch(
     """
     n = xy.shape[0]
     step = max(1, -(-n // settings.mirror_frames))
-    model = model_from_dims(dims)
+    image_model = model_from_dims(dims)
     empty = np.empty(0)
     branches = (path.R, mirror_poses(path.R, path.t))
 
-    def start(R: np.ndarray, s: slice) -> TorsoFit:  # a start's model, poses and up are read
-        return TorsoFit(model, empty, R[s], path.t[s], float("nan"), path.up, 0.0, empty)
+    def begin(model: np.ndarray, R: np.ndarray, t: np.ndarray) -> TorsoFit:
+        # a fit's start: only its model, poses and up are read
+        return TorsoFit(model, empty, R, t, float("nan"), path.up, 0.0, empty)
 
     def lower(a: TorsoFit, b: TorsoFit, frames: int) -> bool:
         log.info(
@@ -422,10 +423,18 @@ def _either_branch(
         )
         return b.cost < (1.0 - MIRROR_MARGIN) * a.cost
 
-    whole = slice(None)
     if step == 1:
         chosen, mirrored = (
-            fit_torso(xy, weight, camera, groups, fps, settings, height, start=start(R, whole))
+            fit_torso(
+                xy,
+                weight,
+                camera,
+                groups,
+                fps,
+                settings,
+                height,
+                start=begin(image_model, R, path.t),
+            )
             for R in branches
         )
         return mirrored if lower(chosen, mirrored, n) else chosen
@@ -436,15 +445,21 @@ def _either_branch(
     judge = replace(settings, sight_accel=0.0, planted_sigma=0.0)
     a, b = (
         fit_torso(
-            xy[sub], weight[sub], camera, groups, fps / step, judge, height, start=start(R, sub)
+            xy[sub],
+            weight[sub],
+            camera,
+            groups,
+            fps / step,
+            judge,
+            height,
+            start=begin(image_model, R[sub], path.t[sub]),
         )
         for R in branches
     )
 
     def whole_from(few: TorsoFit) -> TorsoFit:  # the whole clip from the sampled frames' fit
-        R, t = fill_poses(frames, few.R, few.t, n)
-        begin = TorsoFit(few.model, empty, R, t, float("nan"), path.up, 0.0, empty)
-        return fit_torso(xy, weight, camera, groups, fps, settings, height, start=begin)
+        start = begin(few.model, *fill_poses(frames, few.R, few.t, n))
+        return fit_torso(xy, weight, camera, groups, fps, settings, height, start=start)
 
     chosen = whole_from(a)
     if not lower(a, b, frames.size):
