@@ -121,7 +121,7 @@ class TorsoProblem:
         self.n_var = self.nd + 6 * self.n
         self._acc = _acceleration_matrix(self.n, self.nd, self.w_acc)
         on = sight is not None and self.n >= 3 and np.any(np.asarray(w_sight) > 0)
-        self.sight = np.asarray(sight, dtype=float) if on else np.zeros((self.n, 3))
+        self.sight = np.asarray(sight, dtype=float) if sight is not None else np.zeros((self.n, 3))
         self.w_sight = (
             np.broadcast_to(np.asarray(w_sight, dtype=float), (self.n,))[1:-1] if on else None
         )
@@ -129,7 +129,6 @@ class TorsoProblem:
         wp = np.zeros(max(self.n - 1, 0)) if w_planted is None else np.asarray(w_planted, float)
         self._planted = np.flatnonzero(wp > 0) if sight is not None else np.zeros(0, np.int64)
         self.w_planted = wp[self._planted]
-        self.sight_planted = np.asarray(sight, dtype=float) if sight is not None else None
         self._structure()
 
     @property
@@ -201,9 +200,9 @@ class TorsoProblem:
         pair whose feet stand still, soft-L1, and its (pairs, 6) derivative by the two frames'
         translations."""
         i = self._planted
-        if not i.size or self.sight_planted is None:
+        if not i.size:
             return np.zeros(0), np.zeros((0, 6))
-        d = self.sight_planted[i]
+        d = self.sight[i]
         v = np.sum(d * (t[i + 1] - t[i]), axis=-1) * self.w_planted
         g, dg = _soft_l1(v)
         coef = (self.w_planted * dg)[:, None] * d
