@@ -30,7 +30,7 @@ from scipy.spatial.transform import Rotation
 
 from tbha_core.bones import BONE_GROUP, joint_lengths
 from tbha_core.camera import Camera
-from tbha_core.lsq import data_only_loss
+from tbha_core.lsq import data_only_loss, whitened_least_squares
 from tbha_core.skeleton import INDEX, N_JOINTS, PARENT, rest_pose
 from tbha_core.torso_ambiguity import (
     FacingSettings,
@@ -206,6 +206,9 @@ class TorsoSettings:
                   that at most this many are judged, and the branch whose fit ends at the
                   lower cost is kept (0: the chosen path alone). The path is chosen before
                   the model's proportions are fitted, and there the two branches fit alike.
+    whitened:     with the analytic Jacobian, the fit runs in whitened variables
+                  (:func:`tbha_core.lsq.whitened_least_squares`; False: ``least_squares``'
+                  own column scaling): a minute's torso fits then take a third of the time.
     """
 
     sigma_px: float = 1.0
@@ -226,6 +229,7 @@ class TorsoSettings:
     mirror_frames: int = 120
     max_nfev: int = 30
     jacobian: str = "analytic"
+    whitened: bool = True
 
 
 def fixed_block_offsets(settings: TorsoSettings, height: float) -> np.ndarray:
@@ -330,21 +334,29 @@ def fit_torso(
         planted_weight(xy, weight, fps, s.planted_sigma, s.planted_speed),
     )
     x0 = np.concatenate([dims_start[1:], np.column_stack([rv0, t_start]).ravel()])
-    if s.jacobian == "analytic":
-        jac_args: dict[str, object] = {"jac": prob.jacobian}
-    elif s.jacobian == "finite-difference":
-        jac_args = {"jac": "2-point", "jac_sparsity": prob.pattern(x0)}
-    else:
+    if s.jacobian not in ("analytic", "finite-difference"):
         raise ValueError(f"jacobian must be 'analytic' or 'finite-difference', got {s.jacobian!r}")
-    sol = least_squares(
-        prob.residuals,
-        x0,
-        method="trf",
-        x_scale="jac",
-        loss=data_only_loss(prob.n_reproj, 3.0, "soft_l1"),  # robust on the blocks, not the priors
-        max_nfev=s.max_nfev,
-        **jac_args,  # type: ignore[arg-type]
-    )
+    loss = data_only_loss(prob.n_reproj, 3.0, "soft_l1")  # robust on the blocks, not the priors
+    if s.jacobian == "analytic" and s.whitened:
+        n_dims = x0.size - 6 * n  # the model's dimensions, then each frame's pose
+        sol = whitened_least_squares(
+            prob.residuals, prob.jacobian, x0, n_dims, loss=loss, max_nfev=s.max_nfev
+        )
+    else:
+        jac_args: dict[str, object] = (
+            {"jac": prob.jacobian}
+            if s.jacobian == "analytic"
+            else {"jac": "2-point", "jac_sparsity": prob.pattern(x0)}
+        )
+        sol = least_squares(
+            prob.residuals,
+            x0,
+            method="trf",
+            x_scale="jac",
+            loss=loss,
+            max_nfev=s.max_nfev,
+            **jac_args,  # type: ignore[arg-type]
+        )
     log.debug("torso fit: %s, %d evaluations, cost %.1f", sol.message, sol.nfev, sol.cost)
     dims, R, poses = prob.unpack(sol.x)
     model = model_from_dims(dims)

@@ -205,8 +205,10 @@ def test_a_torso_started_on_its_mirror_branch_ends_on_the_true_one(monkeypatch, 
     # A march filmed from 40° to the side, with the sewn blocks. The path is made to start
     # on the mirror branch (as the chosen path did for a boxer turning 15-37° one way, from
     # his true blocks: 40° off); the fit tried from both branches keeps the true one, on the
-    # whole clip of 120 frames and where every third frame is judged first (50).
-    # Measured: 0.7° and 0.5° off at the median; without the test 69° off.
+    # whole clip of 120 frames and where every third frame is judged first (50). Without
+    # the test, the fit in least_squares' own scaling stays on the mirror branch; whitened
+    # (the default), it finds its way off it here even so (0.6° off).
+    # Measured: 0.6° off at the median both ways; without the test, unwhitened, 69° off.
     import tbha_core.torso as torso
 
     m = procedural_motion("march", seed=1)
@@ -228,7 +230,7 @@ def test_a_torso_started_on_its_mirror_branch_ends_on_the_true_one(monkeypatch, 
     monkeypatch.setattr(torso, "choose_path", mirrored)
     off = {}
     for frames in (judged, 0):
-        settings = TorsoSettings(mirror_frames=frames)
+        settings = TorsoSettings(mirror_frames=frames, whitened=frames > 0)
         fit = fit_torso(xy, observed.astype(float), cam, prior_groups(1.75), m.fps, settings)
         off[frames] = np.median(
             np.abs((_facing_deg(fit.R[:, :, 2]) - true_deg + 180.0) % 360.0 - 180.0)
@@ -344,7 +346,7 @@ def test_torso_fit_analytic_and_finite_difference_jacobians_agree() -> None:
     xy, _ = fill_gaps(tracks.xy, observed)
     weight, groups = observed.astype(float), prior_groups(1.75)
     fits = [
-        fit_torso(xy, weight, cam, groups, 30.0, TorsoSettings(jacobian=j))
+        fit_torso(xy, weight, cam, groups, 30.0, TorsoSettings(jacobian=j, whitened=False))
         for j in ("analytic", "finite-difference")
     ]
     # measured: 0.02 mm apart, both 0.72 px rms
@@ -437,9 +439,10 @@ def test_feet_standing_still_hold_a_squats_pelvis_distance() -> None:
         assert res.camera is not None
         d = level_distance(res.xyz, res.camera.centre)
         got[sigma] = (float(np.ptp(d)), mpjpe_mm(res.xyz, m.positions))
-    # measured: the truth's within 0.016 m; 0.46 m without the prior (180 mm), 0.09 m with
-    # it (96 mm)
+    # measured: the truth's within 0.016 m; 0.26 m without the prior (128 mm), 0.08 m with
+    # it (92 mm); in least_squares' own scaling (not whitened) 0.46 m (182 mm) and 0.10 m
+    # (97 mm)
     assert np.ptp(truth) < 0.03
     (swing_off, err_off), (swing_on, err_on) = got[0.0], got[TorsoSettings().planted_sigma]
-    assert swing_off > 0.3 and swing_on < 0.15
-    assert err_on < err_off - 50.0
+    assert swing_off > 0.2 and swing_on < 0.12
+    assert err_on < err_off - 25.0
