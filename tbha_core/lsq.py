@@ -125,8 +125,9 @@ def whitened_least_squares(
     unwhitened, with ``x_scale="jac"``.
     """
     x0 = np.asarray(x0, dtype=float)
+    J0 = jac(x0)
     try:
-        M = Whitening(jac(x0), n_global)
+        M = Whitening(J0, n_global)
     except np.linalg.LinAlgError:
         return scipy.optimize.least_squares(
             fun,
@@ -138,7 +139,7 @@ def whitened_least_squares(
         )
 
     def jac_y(y: np.ndarray) -> LinearOperator:
-        J = sp.csr_matrix(jac(x0 + M.apply(y)))
+        J = sp.csr_matrix(J0 if not np.any(y) else jac(x0 + M.apply(y)))  # the start's, once
         JT = J.T.tocsr()
         return LinearOperator(
             J.shape,

@@ -208,7 +208,7 @@ class TorsoSettings:
                   the model's proportions are fitted, and there the two branches fit alike.
     whitened:     with the analytic Jacobian, the fit runs in whitened variables
                   (:func:`tbha_core.lsq.whitened_least_squares`; False: ``least_squares``'
-                  own column scaling): a minute's torso fits then take a third of the time.
+                  own column scaling): a minute's torso fits took 3.6 s instead of 6.6.
     """
 
     sigma_px: float = 1.0
