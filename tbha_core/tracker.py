@@ -59,6 +59,11 @@ _SPINE_SIDE = np.zeros(N_JOINTS, dtype=int)
 _SPINE_SIDE[[INDEX["r_shoulder"], INDEX["l_shoulder"]]] = 1
 _SPINE_SIDE[[INDEX["r_hip"], INDEX["l_hip"]]] = -1
 _SPINE_SPLIT = 0.6
+#: Without the torso's axis, a shoulder's block lies within this many of its block sides of
+#: the head's block (over the 98 rendered cases 6.5 at most; a shoulder re-found on its hip
+#: joint's block with the back turned and the torso lost lay 10.9 from it).
+_HEAD_REACH = 9.0
+_HEAD = INDEX["head"]
 #: the hip's children (chest and the hip joints): the hip, with no parent, is held by them
 _HIP_CHILDREN = tuple(c for p, c in BONES if p == _HIP)
 _PRIOR_TORSO = float(np.linalg.norm(rest_pose(1.0)[_NECK] - rest_pose(1.0)[_HIP]))
@@ -815,18 +820,34 @@ class Tracker:
         0.74 of the axis or beyond, the hip joints at 0.41 or short of it."""
         ends = []
         for k in (_HIP, _NECK):
-            if np.isfinite(xy[k]).all():
-                ends.append(xy[k])
-            elif self.lost[k] <= _STALE and np.isfinite(self.pos[k]).all():
-                ends.append(self.pos[k])
-            else:
-                return True
+            if (end := self._lately(k, xy)) is None:
+                return self._near_the_head(j, at, xy)
+            ends.append(end)
         hip, axis = ends[0], ends[1] - ends[0]
         length2 = float(axis @ axis)
         if length2 < (2.0 * self.block) ** 2:
             return True
         t = float((np.asarray(at) - hip) @ axis) / length2
         return t > _SPINE_SPLIT if _SPINE_SIDE[j] > 0 else t < _SPINE_SPLIT
+
+    def _lately(self, k: int, xy: np.ndarray) -> np.ndarray | None:
+        """Where block ``k`` is this frame, or was lately tracked; None if neither."""
+        if np.isfinite(xy[k]).all():
+            return xy[k]
+        if self.lost[k] <= _STALE and np.isfinite(self.pos[k]).all():
+            return self.pos[k]
+        return None
+
+    def _near_the_head(self, j: int, at: tuple[float, float], xy: np.ndarray) -> bool:
+        """Whether a shoulder block at ``at`` lies within :data:`_HEAD_REACH` of its block
+        sides of the head's block (this frame's or lately tracked), for when the torso's axis
+        is unknown: turned back to the camera, the actor's left shoulder was re-found on the
+        left hip joint's block (both blue) with no torso block tracked, and held it for 50
+        frames. A hip joint's block is not judged so (a bow brings it near the head)."""
+        head = self._lately(_HEAD, xy)
+        if _SPINE_SIDE[j] <= 0 or head is None:
+            return True
+        return math.hypot(at[0] - head[0], at[1] - head[1]) <= _HEAD_REACH * self.size[j]
 
     def _spine_straight(self, j: int, at: tuple[float, float], xy: np.ndarray) -> bool:
         """Whether the torso block ``j`` at ``at`` leaves the chest block between the hip and

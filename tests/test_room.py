@@ -91,6 +91,9 @@ def test_a_lost_hand_is_not_re_found_on_a_piece_of_a_poster(
         # the left shoulder hidden; a blue square uncovered beside the torso half way down,
         # where only its hip joint's block could be
         ("l_shoulder", "blue", ("l_shoulder",), (35, 60), "_on_its_side"),
+        # and with the hip, chest and neck hidden too (the back turned): no torso axis, but
+        # the square lies farther from the head than a shoulder can
+        ("l_shoulder", "blue", ("l_shoulder", "hip", "chest", "neck"), (35, 60), "_near_the_head"),
     ],
 )
 def test_a_lost_torso_block_is_not_re_found_against_the_torsos_layout(
