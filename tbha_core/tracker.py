@@ -60,8 +60,9 @@ _SPINE_SIDE[[INDEX["r_shoulder"], INDEX["l_shoulder"]]] = 1
 _SPINE_SIDE[[INDEX["r_hip"], INDEX["l_hip"]]] = -1
 _SPINE_SPLIT = 0.6
 #: Without the torso's axis, a shoulder's block lies within this many of its block sides of
-#: the head's block (over the 98 rendered cases 6.5 at most; a shoulder re-found on its hip
-#: joint's block with the back turned and the torso lost lay 10.9 from it).
+#: the head's block (over the 98 rendered cases' true blocks, 6.5 torso-block sides at most;
+#: a shoulder re-found on its hip joint's block with the back turned and the torso lost lay
+#: 12.9 of its own from it, the true shoulders re-found there 4.4 and 5.1).
 _HEAD_REACH = 9.0
 _HEAD = INDEX["head"]
 #: the hip's children (chest and the hip joints): the hip, with no parent, is held by them
