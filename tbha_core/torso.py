@@ -411,10 +411,10 @@ def _either_branch(
     A clip longer than ``settings.mirror_frames`` is first judged on every k-th frame, so
     that no more are: only where the mirror images end lower there is the whole clip fitted
     from them too, and the lower of the two whole fits kept. Each whole fit starts from its
-    branch's fit on those frames (its proportions, its poses interpolated between them): the
-    whole fit stops at ``max_nfev`` short of its optimum, and from there it ends nearer (98
-    rendered cases, tracked: 60.9 -> 59.6 mm; twice the evaluations from the chosen path
-    gave 59.8, and a minute's clip then took 10.4 s).
+    branch's fit on those frames (its proportions, its poses interpolated between them).
+    Measured before the fit was whitened, when every whole fit stopped at ``max_nfev`` short
+    of its optimum: from there it ended nearer (98 rendered cases, tracked: 60.9 -> 59.6 mm).
+    Whitened, a minute's whole fit ends by ``ftol`` in 22 evaluations.
     """
     n = xy.shape[0]
     step = max(1, -(-n // settings.mirror_frames))
